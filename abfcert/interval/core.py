@@ -8,6 +8,7 @@ by the infinite bound on its side, which is always an enclosure).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Union
@@ -24,14 +25,11 @@ def _f64(x: ArrayLike) -> F64:
     return np.asarray(x, dtype=np.float64)
 
 
-_MAX = float(np.finfo(np.float64).max)
-
-
 def sanitize(lo: F64, hi: F64) -> tuple[F64, F64]:
-    """Make bounds enclosures of real numbers: a NaN bound becomes the infinite bound on its
-    side, and a lower bound of +inf (an overflowed real) becomes the largest float."""
-    lo = np.where(np.isnan(lo), -INF, np.where(lo == INF, _MAX, lo))
-    hi = np.where(np.isnan(hi), INF, np.where(hi == -INF, -_MAX, hi))
+    """Make bounds enclosures of real numbers: a NaN bound (from inf − inf, 0 × inf, or an
+    outward step applied to an overflowed value) becomes the infinite bound on its side."""
+    lo = np.where(np.isnan(lo), -INF, lo)
+    hi = np.where(np.isnan(hi), INF, hi)
     return lo, hi
 
 
@@ -58,9 +56,14 @@ class Interval:
     def exact(value: Fraction | int | float, shape: tuple[int, ...] = ()) -> Interval:
         """The tightest float interval around an exact rational constant."""
         q = Fraction(value)
-        f = float(q)
-        lo = f if Fraction(f) <= q else down(np.float64(f)).item()
-        hi = f if Fraction(f) >= q else up(np.float64(f)).item()
+        try:
+            f = float(q)  # correctly rounded
+        except OverflowError:  # |q| beyond the largest float: between it and infinity
+            big = math.nextafter(INF, 0.0)
+            lo, hi = (big, INF) if q > 0 else (-INF, -big)
+            return Interval(np.full(shape, lo), np.full(shape, hi))
+        lo = f if Fraction(f) <= q else math.nextafter(f, -INF)
+        hi = f if Fraction(f) >= q else math.nextafter(f, INF)
         return Interval(np.full(shape, lo), np.full(shape, hi))
 
     @staticmethod
@@ -149,25 +152,21 @@ def mul(a: Interval, b: Interval) -> Interval:
     p2 = a.lo * b.hi
     p3 = a.hi * b.lo
     p4 = a.hi * b.hi
-    # 0 × inf is NaN; an infinite factor against a zero endpoint means "unknown" here.
-    stack = np.stack(np.broadcast_arrays(p1, p2, p3, p4))
-    bad = np.isnan(stack).any(axis=0)
-    lo = np.where(bad, -INF, down(stack.min(axis=0)))
-    hi = np.where(bad, INF, up(stack.max(axis=0)))
-    # A point zero times anything finite-or-not stays exactly zero only when both are finite;
-    # the ±inf above is merely loose, never wrong.
-    return Interval(lo, hi)
+    # np.minimum/maximum propagate NaN (0 × inf), which sanitize turns into "unknown".
+    lo = down(np.minimum(np.minimum(p1, p2), np.minimum(p3, p4)))
+    hi = up(np.maximum(np.maximum(p1, p2), np.maximum(p3, p4)))
+    return Interval(*sanitize(lo, hi))
 
 
 def div(a: Interval, b: Interval) -> Interval:
     """``a / b``; a divisor that contains 0 gives the entire line (explicitly)."""
     zero_in = (b.lo <= 0.0) & (b.hi >= 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        q = np.stack(np.broadcast_arrays(a.lo / b.lo, a.lo / b.hi, a.hi / b.lo, a.hi / b.hi))
-    bad = zero_in | np.isnan(q).any(axis=0)
-    lo = np.where(bad, -INF, down(q.min(axis=0)))
-    hi = np.where(bad, INF, up(q.max(axis=0)))
-    return Interval(lo, hi)
+        q1, q2, q3, q4 = a.lo / b.lo, a.lo / b.hi, a.hi / b.lo, a.hi / b.hi
+        lo = down(np.minimum(np.minimum(q1, q2), np.minimum(q3, q4)))
+        hi = up(np.maximum(np.maximum(q1, q2), np.maximum(q3, q4)))
+    lo, hi = sanitize(lo, hi)
+    return Interval(np.where(zero_in, -INF, lo), np.where(zero_in, INF, hi))
 
 
 def square(a: Interval) -> Interval:

@@ -27,8 +27,15 @@ class QuerySet(Strict):
     system: str = Field(max_length=200, description="model name or 'custom'")
     states: list[Name] = Field(min_length=1, max_length=Limits.MAX_DIMS,
                                description="full-state column order of `points`")
+    disturbances: list[Name] = Field(
+        default_factory=list,
+        max_length=Limits.MAX_DIMS,
+        description="disturbance columns of `disturbance_values` (a driver that cannot set them "
+        "answers with what its simulator had, and says so in the transition set)",
+    )
     dt: FiniteFloat = Field(gt=0, description="time step the transitions must use (s)")
     points: list[list[FiniteFloat]] = Field(max_length=Limits.MAX_TRANSITIONS)
+    disturbance_values: list[list[FiniteFloat]] | None = None
 
     @model_validator(mode="after")
     def _shape(self) -> QuerySet:
@@ -36,6 +43,14 @@ class QuerySet(Strict):
         for i, p in enumerate(self.points):
             if len(p) != n:
                 raise ValueError(f"points[{i}] has {len(p)} entries, expected {n}")
+        if self.disturbances:
+            if self.disturbance_values is None or len(self.disturbance_values) != len(self.points):
+                raise ValueError("disturbance_values needs one row per point")
+            for i, w in enumerate(self.disturbance_values):
+                if len(w) != len(self.disturbances):
+                    raise ValueError(f"disturbance_values[{i}] has {len(w)} entries")
+        elif self.disturbance_values is not None:
+            raise ValueError("disturbance_values needs disturbances")
         return self
 
 
@@ -53,6 +68,10 @@ class TransitionSet(Strict):
     dt: FiniteFloat = Field(gt=0)
     state: list[list[FiniteFloat]] = Field(max_length=Limits.MAX_TRANSITIONS)
     next_state: list[list[FiniteFloat]] = Field(max_length=Limits.MAX_TRANSITIONS)
+    disturbances: list[Name] = Field(default_factory=list, max_length=Limits.MAX_DIMS)
+    disturbance_values: list[list[FiniteFloat]] | None = Field(
+        default=None, description="per record, the disturbance values the simulator used (if known)"
+    )
     query: list[int] | None = None
     exact: bool = False
     episode: list[int] | None = Field(
@@ -71,4 +90,10 @@ class TransitionSet(Strict):
         for name, col in (("query", self.query), ("episode", self.episode)):
             if col is not None and len(col) != len(self.state):
                 raise ValueError(f"{name} must have one entry per record")
+        if self.disturbance_values is not None:
+            if len(self.disturbance_values) != len(self.state):
+                raise ValueError("disturbance_values must have one row per record")
+            for i, w in enumerate(self.disturbance_values):
+                if len(w) != len(self.disturbances):
+                    raise ValueError(f"disturbance_values[{i}] has {len(w)} entries")
         return self

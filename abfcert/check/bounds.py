@@ -1,0 +1,101 @@
+"""Per-leaf sound bounds: barrier value and gradient, controls, f, and the Lie derivative.
+
+For a leaf X (a box over the domain dimensions), every hidden state in H, every disturbance
+in W and every signal in its interval,
+
+    L_f B(x) = Σ_i ∂B/∂x_i(x) · f_i(x, h, sat_U(g(x, h, w, s)), w)  ≥  Σ_i min(G_i × F_i),
+
+the interval dot product (sum of per-coordinate minima) of the gradient enclosure G over X with
+the enclosure F of f over X × H × W, the controls bounded through the controller over
+X × H × W × S and saturated to the actuator box U exactly as the environment clips.
+All computations run on fixed row batches (see :mod:`abfcert.interval.batching`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from abfcert.check.problem import Problem
+from abfcert.interval.affine import dot_lower, dot_upper
+from abfcert.interval.batching import map_fixed_batches
+from abfcert.interval.core import Interval
+from abfcert.interval.rounding import F64
+
+
+def variable_boxes(p: Problem, lo: F64, hi: F64) -> tuple[F64, F64]:
+    """The variable-table box for each leaf: the leaf on the domain dims, defaults elsewhere."""
+    n = lo.shape[0]
+    v_lo = np.broadcast_to(p.var_lo, (n, p.var_lo.size)).copy()
+    v_hi = np.broadcast_to(p.var_hi, (n, p.var_hi.size)).copy()
+    cols = list(p.dim_columns)
+    v_lo[:, cols] = lo
+    v_hi[:, cols] = hi
+    return v_lo, v_hi
+
+
+def control_bounds(p: Problem, v_lo: F64, v_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+    """Controls over the variable boxes, saturated to U (saturation is monotone)."""
+    u_lo, u_hi = p.policy.bounds(v_lo, v_hi, tight=tight)
+    u_lo = np.clip(u_lo, p.control_lo, p.control_hi)
+    u_hi = np.clip(u_hi, p.control_lo, p.control_hi)
+    u_lo = np.where(np.isnan(u_lo), p.control_lo, u_lo)
+    u_hi = np.where(np.isnan(u_hi), p.control_hi, u_hi)
+    return u_lo, u_hi
+
+
+def f_bounds(p: Problem, v_lo: F64, v_hi: F64, u_lo: F64, u_hi: F64) -> tuple[F64, F64]:
+    """Enclosure of every component of f, shape (N, n_states)."""
+    n_s = len(p.states)
+    args = [Interval(v_lo[:, i], v_hi[:, i]) for i in range(n_s)]
+    args += [Interval(u_lo[:, j], u_hi[:, j]) for j in range(u_lo.shape[1])]
+    args += [Interval(v_lo[:, c], v_hi[:, c]) for c in p.disturbance_columns]
+    outs = p.f.evaluate(args)
+    return np.stack([o.lo for o in outs], axis=1), np.stack([o.hi for o in outs], axis=1)
+
+
+@dataclass(frozen=True)
+class LeafBounds:
+    b_lo: F64
+    b_hi: F64
+    g_lo: F64
+    g_hi: F64
+    lie_lo: F64
+    lie_hi: F64
+
+
+def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64) -> tuple[F64, ...]:
+    b_lo, b_hi, g_lo, g_hi = p.barrier.value_and_gradient_bounds(lo, hi, tight=tight)
+    v_lo, v_hi = variable_boxes(p, lo, hi)
+    u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
+    f_lo, f_hi = f_bounds(p, v_lo, v_hi, u_lo, u_hi)
+    fd = list(p.f_dims)
+    lie_lo = dot_lower(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])
+    lie_hi = dot_upper(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])
+    return b_lo, b_hi, g_lo, g_hi, lie_lo, lie_hi
+
+
+def leaf_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> LeafBounds:
+    """Barrier, gradient and Lie-derivative bounds over each leaf (rows of lo/hi)."""
+    if lo.shape[0] == 0:
+        e = np.empty(0)
+        g = np.empty((0, lo.shape[1]))
+        return LeafBounds(e, e, g, g, e, e)
+    out = map_fixed_batches(lambda a, b: _leaf_bounds_rows(p, tight, a, b), [lo, hi])
+    return LeafBounds(*out)
+
+
+def value_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+    """Barrier value bounds over each leaf."""
+    if lo.shape[0] == 0:
+        return np.empty(0), np.empty(0)
+    b_lo, b_hi = map_fixed_batches(
+        lambda a, b: p.barrier.value_bounds(a, b, tight=tight), [lo, hi]
+    )
+    return b_lo, b_hi
+
+
+def point_value_bounds(p: Problem, x: F64) -> tuple[F64, F64]:
+    """Interval evaluation of B at points (degenerate boxes): sign proofs use these."""
+    return value_bounds(p, x, x, tight=False)

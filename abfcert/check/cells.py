@@ -1,0 +1,256 @@
+"""The per-cell algorithm on one chunk of base cells (interval mode).
+
+1. Bound B over each cell: ``B_U < 0`` outside, ``B_L > 0`` inside, else a boundary candidate,
+   with a *proven zero* when interval evaluation at two probe points (centre and corners) gives
+   opposite signs.
+2. Candidates: bound L_f B over the cell (:mod:`abfcert.check.bounds`); ``> τ`` certifies.
+3. Otherwise bisect (all dimensions at once, up to ``depth`` levels); children whose B bounds
+   exclude 0 drop out; a cell is certified when all its remaining leaves are.
+4. Leaves still undecided get the counterexample search (:mod:`abfcert.check.witness`); a cell
+   with a proven violation is marked so, otherwise it is undecided.
+5. Enclosure: every cell touching ∂D must have ``B_U < 0`` (refined by bisection if needed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from abfcert.check.bounds import leaf_bounds, point_value_bounds, value_bounds
+from abfcert.check.grid import Grid, split, split_mask
+from abfcert.check.problem import Problem
+from abfcert.check.settings import Settings
+from abfcert.check.witness import Witnesses, search
+from abfcert.interval.rounding import F64
+
+OUTSIDE, INSIDE, CERTIFIED, UNDECIDED, VIOLATION = 0, 1, 2, 3, 4
+STATUS_NAMES = ("outside", "inside", "certified", "undecided", "violation")
+
+
+@dataclass
+class ChunkResult:
+    """Results for the base cells ``index``; boundary arrays are aligned with ``b_index``."""
+
+    index: np.ndarray
+    status: np.ndarray  # uint8 per cell
+    b_index: np.ndarray  # flat indices of boundary candidates (status >= CERTIFIED)
+    zero: np.ndarray  # proven zero
+    zero_pair: np.ndarray  # probe pair (neg, pos) encoded neg * 64 + pos, or -1
+    b_lo: F64
+    b_hi: F64
+    lie_lo: F64  # worst (smallest) Lie lower bound over the cell's final leaves
+    orient: np.ndarray  # int8 orientation class
+    area_total: F64
+    area_leak: F64
+    leaves: np.ndarray  # leaves examined per cell
+    leak_lo: F64  # hull of the uncertified leaves (NaN when certified)
+    leak_hi: F64
+    enclosure_failed: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    enclosure_worst: F64 = field(default_factory=lambda: np.empty(0))
+    witness_cells: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    witnesses: Witnesses | None = None
+    searched: int = 0
+
+
+def _probe_points(lo: F64, hi: F64) -> F64:
+    n, d = lo.shape
+    k = 1 << d
+    bits = (np.arange(k)[:, None] >> np.arange(d)[None, :]) & 1
+    corners = np.where(bits[None] == 1, hi[:, None, :], lo[:, None, :])
+    centre = (0.5 * lo + 0.5 * hi)[:, None, :]
+    return np.concatenate([centre, corners], axis=1)
+
+
+def proven_zeros(p: Problem, lo: F64, hi: F64) -> tuple[np.ndarray, np.ndarray]:
+    """Whether interval evaluation at two probe points proves opposite signs of B."""
+    n, d = lo.shape
+    if n == 0:
+        return np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int16)
+    pts = _probe_points(lo, hi)
+    k = pts.shape[1]
+    v_lo, v_hi = point_value_bounds(p, pts.reshape(n * k, d))
+    v_lo, v_hi = v_lo.reshape(n, k), v_hi.reshape(n, k)
+    neg = np.argmin(v_hi, axis=1)
+    pos = np.argmax(v_lo, axis=1)
+    rows = np.arange(n)
+    ok = (v_hi[rows, neg] < 0) & (v_lo[rows, pos] > 0)
+    pair = np.where(ok, neg * 64 + pos, -1).astype(np.int16)
+    return ok, pair
+
+
+def probe_point(lo: F64, hi: F64, which: int) -> F64:
+    """The probe point number ``which`` (0 = centre, 1.. = corners) of each box."""
+    return _probe_points(lo, hi)[:, which, :]  # type: ignore[no-any-return]
+
+
+def _orientation(g_lo: F64, g_hi: F64, widths: F64) -> np.ndarray:
+    mid = 0.5 * g_lo + 0.5 * g_hi
+    mid = np.where(np.isfinite(mid), mid, 0.0)
+    return np.argmax(np.abs(mid) * widths, axis=1).astype(np.int8)  # type: ignore[no-any-return]
+
+
+def _area(g_lo: F64, g_hi: F64, lo: F64, hi: F64, dom_w: F64) -> F64:
+    """Expected area of a level set crossing each box, in domain-normalised coordinates:
+    ``V / Σ|n_i| h_i`` for unit normal n (Cavalieri over the crossing offsets)."""
+    g = 0.5 * g_lo + 0.5 * g_hi
+    g = np.where(np.isfinite(g), g, 0.0)
+    h = (hi - lo) / dom_w
+    gn = g * dom_w
+    vol = np.prod(h, axis=1)
+    norm = np.sqrt((gn * gn).sum(axis=1))
+    denom = (np.abs(gn) * h).sum(axis=1)
+    fallback = vol / np.max(h, axis=1)
+    return np.where(denom > 0, vol * norm / np.where(denom > 0, denom, 1.0), fallback)  # type: ignore[no-any-return]
+
+
+def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> ChunkResult:
+    lo, hi = grid.boxes(index)
+    b_lo, b_hi = value_bounds(p, lo, hi, tight=s.tight)
+    status = np.where(b_hi < 0, OUTSIDE, np.where(b_lo > 0, INSIDE, CERTIFIED)).astype(np.uint8)
+    cand = np.nonzero(status == CERTIFIED)[0]
+    c_lo, c_hi = lo[cand], hi[cand]
+    n_c = cand.size
+    zero, pair = proven_zeros(p, c_lo, c_hi)
+    dom_w = p.domain_hi - p.domain_lo
+    widths = grid.widths()
+
+    lb = leaf_bounds(p, c_lo, c_hi, tight=s.tight)
+    orient = _orientation(lb.g_lo, lb.g_hi, widths) if n_c else np.zeros(0, dtype=np.int8)
+    area_total = np.zeros(n_c)
+    area_leak = np.zeros(n_c)
+    lie_worst = lb.lie_lo.copy()
+    leaves = np.ones(n_c, dtype=np.int64)
+    ok0 = lb.lie_lo > s.tau
+    area_total[ok0] = _area(lb.g_lo[ok0], lb.g_hi[ok0], c_lo[ok0], c_hi[ok0], dom_w)
+
+    # refinement
+    pend = np.nonzero(~ok0)[0]
+    pend_lo, pend_hi = c_lo[pend], c_hi[pend]
+    pend_lie = lb.lie_lo[pend]
+    pend_g_lo, pend_g_hi = lb.g_lo[pend], lb.g_hi[pend]
+    depth = 0 if s.near_boundary_only else s.depth
+    for _ in range(depth):
+        if pend.size == 0:
+            break
+        ch_lo, ch_hi, _ = split(pend_lo, pend_hi)
+        k = ch_lo.shape[0] // pend.size
+        parent = np.repeat(pend, k)
+        real = split_mask(ch_lo, ch_hi)
+        # over budget: keep the parent's leaves as they are instead of splitting them
+        counts = np.bincount(pend, minlength=n_c)
+        over = (counts * k + leaves > s.max_leaves_per_cell)[pend]
+        keep_whole = np.nonzero(over)[0]
+        real &= ~np.repeat(over, k)
+        lie_worst[np.unique(pend[~over])] = np.inf  # refined cells: worst over the new leaves
+        ch_lo, ch_hi, parent = ch_lo[real], ch_hi[real], parent[real]
+        vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
+        crossing = (vb_lo <= 0) & (vb_hi >= 0)
+        ch_lo, ch_hi, parent = ch_lo[crossing], ch_hi[crossing], parent[crossing]
+        leaves += np.bincount(parent, minlength=n_c)
+        clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight)
+        good = clb.lie_lo > s.tau
+        np.add.at(
+            area_total, parent[good], _area(clb.g_lo[good], clb.g_hi[good], ch_lo[good], ch_hi[good], dom_w)
+        )
+        bad = ~good
+        new_pend = np.concatenate([parent[bad], pend[keep_whole]])
+        new_lo = np.concatenate([ch_lo[bad], pend_lo[keep_whole]])
+        new_hi = np.concatenate([ch_hi[bad], pend_hi[keep_whole]])
+        new_lie = np.concatenate([clb.lie_lo[bad], pend_lie[keep_whole]])
+        new_glo = np.concatenate([clb.g_lo[bad], pend_g_lo[keep_whole]])
+        new_ghi = np.concatenate([clb.g_hi[bad], pend_g_hi[keep_whole]])
+        np.minimum.at(lie_worst, parent, clb.lie_lo)
+        pend, pend_lo, pend_hi, pend_lie, pend_g_lo, pend_g_hi = (
+            new_pend, new_lo, new_hi, new_lie, new_glo, new_ghi,
+        )
+        if keep_whole.size:
+            break
+
+    a_pend = _area(pend_g_lo, pend_g_hi, pend_lo, pend_hi, dom_w) if pend.size else np.zeros(0)
+    np.add.at(area_total, pend, a_pend)
+    np.add.at(area_leak, pend, a_pend)
+    unc = np.zeros(n_c, dtype=bool)
+    unc[pend] = True
+    d = lo.shape[1]
+    leak_lo = np.full((n_c, d), np.nan)
+    leak_hi = np.full((n_c, d), np.nan)
+    if pend.size:
+        leak_lo[unc] = np.inf
+        leak_hi[unc] = -np.inf
+        np.minimum.at(leak_lo, pend, pend_lo)
+        np.maximum.at(leak_hi, pend, pend_hi)
+
+    c_status = np.full(n_c, CERTIFIED, dtype=np.uint8)
+    c_status[unc] = UNDECIDED
+    result_w: Witnesses | None = None
+    w_cells = np.empty(0, dtype=np.int64)
+    searched = 0
+    if pend.size and p.candidate.loop.kind == "continuous" and not s.near_boundary_only:
+        # one search per uncertified cell: its leaf with the smallest Lie lower bound
+        order = np.lexsort((pend_lie, pend))
+        first = order[np.r_[True, pend[order][1:] != pend[order][:-1]]]
+        w = search(p, pend_lo[first], pend_hi[first], depth=s.witness_depth, tight=s.tight)
+        searched = first.size
+        hit = w.proved
+        c_status[pend[first][hit]] = VIOLATION
+        w_cells = index[cand[pend[first][hit]]]
+        result_w = Witnesses(
+            w.proved[hit], w.box_lo[hit], w.box_hi[hit], w.p_minus[hit], w.p_plus[hit], w.fixed[hit], w.lie_upper[hit]
+        )
+    status[cand] = c_status
+
+    enc_failed, enc_worst = _enclosure(p, grid, s, index, status, lo, hi)
+    return ChunkResult(
+        index=index,
+        status=status,
+        b_index=index[cand],
+        zero=zero,
+        zero_pair=pair,
+        b_lo=b_lo[cand],
+        b_hi=b_hi[cand],
+        # a cell whose leaves all dropped out has no Lie bound to report
+        lie_lo=np.where(lie_worst == np.inf, np.nan, lie_worst),
+        orient=orient,
+        area_total=area_total,
+        area_leak=area_leak,
+        leaves=leaves,
+        leak_lo=leak_lo,
+        leak_hi=leak_hi,
+        enclosure_failed=enc_failed,
+        enclosure_worst=enc_worst,
+        witness_cells=w_cells,
+        witnesses=result_w,
+        searched=searched,
+    )
+
+
+def _enclosure(
+    p: Problem, grid: Grid, s: Settings, index: np.ndarray, status: np.ndarray, lo: F64, hi: F64
+) -> tuple[np.ndarray, F64]:
+    """Cells touching ∂D without a proof of ``B_U < 0`` (after refinement), and their worst
+    upper bound."""
+    touching = grid.touches_boundary(index) & (status != OUTSIDE)
+    rows = np.nonzero(touching)[0]
+    if rows.size == 0:
+        return np.empty(0, dtype=np.int64), np.empty(0)
+    pend = np.arange(rows.size)
+    p_lo, p_hi = lo[rows], hi[rows]
+    worst = np.full(rows.size, -np.inf)
+    _, b_hi0 = value_bounds(p, p_lo, p_hi, tight=s.tight)
+    np.maximum.at(worst, pend, b_hi0)
+    for _ in range(s.depth):
+        ch_lo, ch_hi, _ = split(p_lo, p_hi)
+        k = ch_lo.shape[0] // pend.size
+        parent = np.repeat(pend, k)
+        real = split_mask(ch_lo, ch_hi)
+        ch_lo, ch_hi, parent = ch_lo[real], ch_hi[real], parent[real]
+        _, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
+        worst[np.unique(parent)] = -np.inf
+        np.maximum.at(worst, parent, vb_hi)
+        keep = vb_hi >= 0
+        pend, p_lo, p_hi = parent[keep], ch_lo[keep], ch_hi[keep]
+        if pend.size == 0:
+            break
+    failed = np.unique(pend)
+    return index[rows[failed]], worst[failed]

@@ -1,0 +1,88 @@
+"""Hidden-state invariance: for a barrier over observed dimensions, "for all h ∈ H" is sound
+only if the hidden states stay in H. We try to prove it: on every face of H, over every cell of
+``{B ≥ 0} ∩ D`` (cells not proved outside) × the face × W, the hidden flow points into H
+(``ḣ_k > 0`` on the face ``h_k = lo_k``, ``ḣ_k < 0`` on ``h_k = hi_k``). Failing cells are
+bisected (observed dimensions) up to the configured depth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from abfcert.check.bounds import control_bounds, f_bounds, variable_boxes
+from abfcert.check.grid import Grid, split, split_mask
+from abfcert.check.problem import Problem
+from abfcert.check.settings import Settings
+from abfcert.interval.batching import map_fixed_batches
+from abfcert.interval.rounding import F64
+
+
+@dataclass(frozen=True)
+class HiddenResult:
+    proved: bool
+    faces_checked: int
+    failed: int
+
+
+def _face_margin(p: Problem, lo: F64, hi: F64, k: int, upper: bool, tight: bool) -> F64:
+    """Lower bound of the inward hidden velocity on one face, per cell."""
+
+    def rows(a: F64, b: F64) -> tuple[F64]:
+        v_lo, v_hi = variable_boxes(p, a, b)
+        col = p.hidden_columns[k]
+        face = p.var_hi[col] if upper else p.var_lo[col]
+        v_lo[:, col] = face
+        v_hi[:, col] = face
+        u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
+        f_lo, f_hi = f_bounds(p, v_lo, v_hi, u_lo, u_hi)
+        j = p.f_hidden[k]
+        return ((-f_hi[:, j]) if upper else f_lo[:, j],)
+
+    return map_fixed_batches(rows, [lo, hi])[0]
+
+
+def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> HiddenResult:
+    if not p.hidden:
+        return HiddenResult(True, 0, 0)
+    base_lo, base_hi = grid.boxes(cells)
+    faces = 0
+    failed = 0
+    for k in range(len(p.hidden)):
+        for upper in (False, True):
+            lo, hi = base_lo, base_hi
+            owner = np.arange(cells.size)
+            faces += cells.size
+            for level in range(s.depth + 1):
+                if owner.size == 0:
+                    break
+                margin = _face_margin(p, lo, hi, k, upper, s.tight)
+                bad = ~(margin > 0)
+                if not bad.any() or level == s.depth:
+                    owner = owner[bad]
+                    break
+                c_lo, c_hi, _ = split(lo[bad], hi[bad])
+                m = c_lo.shape[0] // int(bad.sum())
+                c_owner = np.repeat(owner[bad], m)
+                real = split_mask(c_lo, c_hi)
+                owner, lo, hi = c_owner[real], c_lo[real], c_hi[real]
+            failed += np.unique(owner).size
+    return HiddenResult(failed == 0, faces, failed)
+
+
+def recorded_outside_share(p: Problem, full_states: F64, dims: list[str], near: np.ndarray | None) -> float | None:
+    """Share of recorded full states (optionally only those flagged ``near``) whose hidden part
+    lies outside H."""
+    if full_states.shape[0] == 0 or not p.hidden:
+        return None
+    cols = [dims.index(h) for h in p.hidden]
+    hv = full_states[:, cols]
+    lo = p.var_lo[list(p.hidden_columns)]
+    hi = p.var_hi[list(p.hidden_columns)]
+    out = ((hv < lo) | (hv > hi)).any(axis=1)
+    if near is not None:
+        if not near.any():
+            return None
+        out = out[near]
+    return float(out.mean())

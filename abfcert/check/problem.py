@@ -1,0 +1,293 @@
+"""A candidate compiled once into the evaluators the checker needs.
+
+Variables. Every per-cell computation works on a box over the *variable table*
+``states + disturbances + signals`` (observed states from the cell, hidden states from H,
+disturbances from W, signals from their declared intervals). The controller reads columns of
+that table; f reads the states, the controls and the disturbances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+import sympy
+
+from abfcert.errors import InputError
+from abfcert.interval import elementary as iv
+from abfcert.interval.compiler import Program
+from abfcert.interval.core import Interval, div, sub
+from abfcert.interval.crown import CrownModel
+from abfcert.interval.crown import output_bounds as crown_output_bounds
+from abfcert.interval.mlp import Network, build_network, forward_point, jacobian_bounds, value_bounds
+from abfcert.interval.rounding import F64
+from abfcert.interval.taylor import TaylorModel, value_and_gradient_bounds
+from abfcert.schema.candidate import (
+    AnalyticController,
+    Candidate,
+    InputMap,
+    Layer,
+    MLPController,
+)
+from abfcert.systems.parser import parse_expression, symbol
+
+
+def _network(layers: list[Layer]) -> Network:
+    return build_network(
+        [(np.array(l.weights, dtype=np.float64), np.array(l.bias, dtype=np.float64), l.activation) for l in layers]
+    )
+
+
+@dataclass(frozen=True)
+class InputNormaliser:
+    """``(x − offset)/scale`` per column, outward-rounded on boxes."""
+
+    columns: tuple[int, ...]
+    offset: F64
+    scale: F64
+
+    @staticmethod
+    def build(inputs: list[InputMap], index: dict[str, int]) -> InputNormaliser:
+        return InputNormaliser(
+            tuple(index[m.source] for m in inputs),
+            np.array([m.offset for m in inputs]),
+            np.array([m.scale for m in inputs]),
+        )
+
+    def boxes(self, lo: F64, hi: F64) -> tuple[F64, F64]:
+        cols = list(self.columns)
+        x = Interval(lo[:, cols], hi[:, cols])
+        y = div(sub(x, Interval.of(self.offset)), Interval.of(self.scale))
+        return y.lo, y.hi
+
+    def points(self, x: F64) -> F64:
+        return (x[:, list(self.columns)] - self.offset) / self.scale  # type: ignore[no-any-return]
+
+
+@dataclass(frozen=True)
+class MLPPolicy:
+    """A neural controller: normalise → network → squash/scale → saturate."""
+
+    normaliser: InputNormaliser
+    net: Network
+    crown: CrownModel | None
+    squash: str
+    low: F64 | None
+    high: F64 | None
+    order: tuple[int, ...]  # network output j drives control order[j]
+
+    def bounds(self, var_lo: F64, var_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+        lo, hi = self.normaliser.boxes(var_lo, var_hi)
+        if tight and self.crown is not None:
+            y_lo, y_hi = crown_output_bounds(self.crown, lo, hi)
+        else:
+            y_lo, y_hi = value_bounds(self.net, lo, hi)
+        y = Interval(y_lo, y_hi)
+        if self.squash == "tanh":
+            assert self.low is not None and self.high is not None
+            t = iv.tanh(y)
+            half = Interval.of(0.5 * (self.high - self.low))  # exact: low, high floats
+            half = Interval(np.nextafter(half.lo, -np.inf), np.nextafter(half.hi, np.inf))
+            y = Interval.of(self.low) + (t + 1.0) * half
+        return _reorder(y, self.order)
+
+    def points(self, var: F64) -> F64:
+        y = forward_point(self.net, self.normaliser.points(var))
+        if self.squash == "tanh":
+            assert self.low is not None and self.high is not None
+            y = self.low + (np.tanh(y) + 1.0) * (0.5 * (self.high - self.low))
+        out = np.empty_like(y)
+        out[:, list(self.order)] = y
+        return out
+
+
+def _reorder(y: Interval, order: tuple[int, ...]) -> tuple[F64, F64]:
+    lo = np.empty_like(y.lo)
+    hi = np.empty_like(y.hi)
+    lo[:, list(order)] = y.lo
+    hi[:, list(order)] = y.hi
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class AnalyticPolicy:
+    """A control law given as expressions over the variable table."""
+
+    program: Program
+
+    def bounds(self, var_lo: F64, var_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+        outs = self.program.evaluate([Interval(var_lo[:, i], var_hi[:, i]) for i in range(var_lo.shape[1])])
+        return np.stack([o.lo for o in outs], axis=1), np.stack([o.hi for o in outs], axis=1)
+
+    def points(self, var: F64) -> F64:
+        outs = self.program.evaluate_point([var[:, i] for i in range(var.shape[1])])
+        return np.stack(outs, axis=1)
+
+
+@dataclass(frozen=True)
+class BarrierModel:
+    """The barrier with its normalisation; gradients are returned in physical coordinates."""
+
+    normaliser: InputNormaliser
+    net: Network
+    taylor: TaylorModel | None
+
+    def value_bounds(self, lo: F64, hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+        n_lo, n_hi = self.normaliser.boxes(lo, hi)
+        v_lo, v_hi = value_bounds(self.net, n_lo, n_hi)
+        v_lo, v_hi = v_lo[:, 0], v_hi[:, 0]
+        if tight and self.taylor is not None:
+            t_lo, t_hi, _, _ = value_and_gradient_bounds(self.taylor, n_lo, n_hi)
+            v_lo, v_hi = np.maximum(v_lo, t_lo), np.minimum(v_hi, t_hi)
+        return v_lo, v_hi
+
+    def value_and_gradient_bounds(
+        self, lo: F64, hi: F64, *, tight: bool = True
+    ) -> tuple[F64, F64, F64, F64]:
+        n_lo, n_hi = self.normaliser.boxes(lo, hi)
+        v_lo, v_hi = value_bounds(self.net, n_lo, n_hi)
+        v_lo, v_hi = v_lo[:, 0], v_hi[:, 0]
+        g_lo, g_hi = jacobian_bounds(self.net, n_lo, n_hi)
+        g_lo, g_hi = g_lo[:, 0, :], g_hi[:, 0, :]
+        if tight and self.taylor is not None:
+            t_lo, t_hi, tg_lo, tg_hi = value_and_gradient_bounds(self.taylor, n_lo, n_hi)
+            v_lo, v_hi = np.maximum(v_lo, t_lo), np.minimum(v_hi, t_hi)
+            g_lo, g_hi = np.maximum(g_lo, tg_lo), np.minimum(g_hi, tg_hi)
+        # chain rule: ∂B/∂x_i = ∂N/∂n_i / scale_i
+        g = div(Interval(g_lo, g_hi), Interval.of(self.normaliser.scale))
+        return v_lo, v_hi, g.lo, g.hi
+
+    def points(self, x: F64) -> F64:
+        return forward_point(self.net, self.normaliser.points(x))[:, 0]  # type: ignore[no-any-return]
+
+    def gradient_points(self, x: F64) -> F64:
+        from abfcert.interval.mlp import gradient_point
+
+        return gradient_point(self.net, self.normaliser.points(x))[:, 0, :] / self.normaliser.scale  # type: ignore[no-any-return]
+
+
+def _params(values: dict[str, float]) -> dict[sympy.Symbol, sympy.Rational]:
+    """Parameters mean their binary64 values exactly."""
+    return {symbol(k): sympy.Rational(Fraction(v)) for k, v in values.items()}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything a worker needs to check cells, built once from the candidate."""
+
+    candidate: Candidate
+    states: tuple[str, ...]
+    dims: tuple[str, ...]  # domain (barrier) dimensions, in order
+    hidden: tuple[str, ...]
+    variables: tuple[str, ...]  # states + disturbances + signals
+    var_lo: F64  # default box of every variable (domain/hidden/W/signal intervals)
+    var_hi: F64
+    dim_columns: tuple[int, ...]  # column of each domain dim in the variable table
+    hidden_columns: tuple[int, ...]
+    disturbance_columns: tuple[int, ...]
+    control_lo: F64
+    control_hi: F64
+    f: Program  # inputs: states + controls + disturbances
+    f_dims: tuple[int, ...]  # output index of f for each domain dim
+    f_hidden: tuple[int, ...]
+    policy: MLPPolicy | AnalyticPolicy
+    barrier: BarrierModel
+    domain_lo: F64
+    domain_hi: F64
+
+    @property
+    def n_dims(self) -> int:
+        return len(self.dims)
+
+
+def compile_candidate(c: Candidate) -> Problem:
+    """Compile a structurally valid candidate; expression errors name their field."""
+    sysm = c.system
+    states = tuple(sysm.states)
+    controls = [u.name for u in sysm.controls]
+    disturbances = [w.name for w in sysm.disturbances]
+    signals = [s.name for s in c.signals]
+    variables = (*states, *disturbances, *signals)
+    index = {v: i for i, v in enumerate(variables)}
+    dims = tuple(c.domain.dims)
+    hidden = tuple(c.hidden_states)
+
+    names_f = [*states, *controls, *disturbances, *sysm.parameters]
+    params = _params(sysm.parameters)
+    exprs = []
+    for s in states:
+        e = parse_expression(sysm.equations[s], names_f, field=f"system.equations.{s}")
+        exprs.append(e.subs(params))
+    inputs = [symbol(n) for n in (*states, *controls, *disturbances)]
+    f = Program(exprs, inputs, contexts=[f"system.equations.{s}" for s in states])
+
+    var_lo = np.empty(len(variables))
+    var_hi = np.empty(len(variables))
+    for d, a, b in zip(c.domain.dims, c.domain.lo, c.domain.hi, strict=True):
+        var_lo[index[d]], var_hi[index[d]] = a, b
+    if c.hidden is not None:
+        for d, a, b in zip(c.hidden.dims, c.hidden.lo, c.hidden.hi, strict=True):
+            var_lo[index[d]], var_hi[index[d]] = a, b
+    for w in [*sysm.disturbances, *c.signals]:
+        var_lo[index[w.name]], var_hi[index[w.name]] = w.lo, w.hi
+
+    ctrl = c.controller
+    policy: MLPPolicy | AnalyticPolicy
+    if isinstance(ctrl, MLPController):
+        net = _network(ctrl.layers)
+        try:
+            crown = CrownModel.build(net)
+        except ValueError:
+            crown = None
+        policy = MLPPolicy(
+            InputNormaliser.build(ctrl.inputs, index),
+            net,
+            crown,
+            ctrl.output.squash,
+            None if ctrl.output.low is None else np.array(ctrl.output.low),
+            None if ctrl.output.high is None else np.array(ctrl.output.high),
+            tuple(controls.index(u) for u in ctrl.controls),
+        )
+    else:
+        assert isinstance(ctrl, AnalyticController)
+        names_g = [*variables, *ctrl.parameters]
+        gp = _params(ctrl.parameters)
+        laws = [
+            parse_expression(ctrl.laws[u], names_g, field=f"controller.laws.{u}").subs(gp)
+            for u in controls
+        ]
+        policy = AnalyticPolicy(
+            Program(laws, [symbol(v) for v in variables], contexts=[f"controller.laws.{u}" for u in controls])
+        )
+
+    bnet = _network(c.barrier.layers)
+    try:
+        taylor = TaylorModel.build(bnet)
+    except ValueError:
+        taylor = None
+    barrier = BarrierModel(InputNormaliser.build(c.barrier.inputs, {d: i for i, d in enumerate(dims)}), bnet, taylor)
+
+    if len(c.grid.cells) != len(dims):  # pragma: no cover - schema checks it
+        raise InputError("grid.cells needs one entry per domain dimension", field="grid.cells")
+    return Problem(
+        candidate=c,
+        states=states,
+        dims=dims,
+        hidden=hidden,
+        variables=variables,
+        var_lo=var_lo,
+        var_hi=var_hi,
+        dim_columns=tuple(index[d] for d in dims),
+        hidden_columns=tuple(index[h] for h in hidden),
+        disturbance_columns=tuple(index[w] for w in disturbances),
+        control_lo=np.array([u.lo for u in sysm.controls]),
+        control_hi=np.array([u.hi for u in sysm.controls]),
+        f=f,
+        f_dims=tuple(states.index(d) for d in dims),
+        f_hidden=tuple(states.index(h) for h in hidden),
+        policy=policy,
+        barrier=barrier,
+        domain_lo=np.array(c.domain.lo),
+        domain_hi=np.array(c.domain.hi),
+    )

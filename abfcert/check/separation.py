@@ -1,0 +1,80 @@
+"""Separation: ``B_U < 0`` on every cell of the unsafe boxes, ``B_L ≥ 0`` on the initial boxes.
+
+Every grid cell that meets a box is checked on its intersection with the box (box edges may
+fall mid-cell), refined by bisection up to the configured depth when a bound fails.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from abfcert.check.bounds import value_bounds
+from abfcert.check.grid import Grid, split, split_mask
+from abfcert.check.problem import Problem
+from abfcert.check.settings import Settings
+from abfcert.interval.rounding import F64
+from abfcert.schema.common import Box
+
+
+@dataclass(frozen=True)
+class BoxResult:
+    index: int
+    cells: int
+    proved: bool
+    failed_cells: int
+    worst: float | None  # unsafe: the largest upper bound; initial: the smallest lower bound
+
+
+def _full_box(p: Problem, box: Box) -> tuple[list[float], list[float]]:
+    lo = list(p.domain_lo)
+    hi = list(p.domain_hi)
+    for d, a, b in zip(box.dims, box.lo, box.hi, strict=True):
+        i = p.dims.index(d)
+        lo[i], hi[i] = a, b
+    return lo, hi
+
+
+def check_box(p: Problem, grid: Grid, s: Settings, box: Box, index: int, *, unsafe: bool) -> BoxResult:
+    """Prove the sign of B on ``box`` cell by cell."""
+    blo, bhi = _full_box(p, box)
+    cells = grid.cells_meeting(blo, bhi)
+    lo, hi = grid.boxes(cells)
+    lo = np.maximum(lo, np.array(blo))  # the exact intersection (max/min of floats are exact)
+    hi = np.minimum(hi, np.array(bhi))
+    owner = np.arange(cells.size)
+    worst = np.full(cells.size, -np.inf if unsafe else np.inf)
+    for level in range(s.depth + 1):
+        if owner.size == 0:
+            break
+        v_lo, v_hi = value_bounds(p, lo, hi, tight=s.tight)
+        ok = v_hi < 0 if unsafe else v_lo >= 0
+        bound = v_hi if unsafe else v_lo
+        touched = np.unique(owner)
+        worst[touched] = -np.inf if unsafe else np.inf
+        if unsafe:
+            np.maximum.at(worst, owner, bound)
+        else:
+            np.minimum.at(worst, owner, bound)
+        bad = ~ok
+        if not bad.any() or level == s.depth:
+            owner, lo, hi = owner[bad], lo[bad], hi[bad]
+            break
+        c_lo, c_hi, _ = split(lo[bad], hi[bad])
+        k = c_lo.shape[0] // int(bad.sum())
+        c_owner = np.repeat(owner[bad], k)
+        real = split_mask(c_lo, c_hi)
+        owner, lo, hi = c_owner[real], c_lo[real], c_hi[real]
+    failed = np.unique(owner).size
+    w = float(worst.max() if unsafe else worst.min()) if cells.size else None
+    return BoxResult(index, int(cells.size), failed == 0, int(failed), w)
+
+
+def sample_share(p: Problem, points: F64, *, inside: bool) -> float | None:
+    """Share of sample points with B ≥ 0 (inside) or B < 0 (outside), by float evaluation
+    (a statistic, not a proof)."""
+    if points.shape[0] == 0:
+        return None
+    b = p.barrier.points(points)
+    return float(np.mean(b >= 0) if inside else np.mean(b < 0))

@@ -1,0 +1,47 @@
+"""The checker's own settings: never taken from the untrusted candidate."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass, field
+from typing import Literal
+
+Evidence = Literal["proved", "conditional", "estimated"]
+VerdictClass = Literal["barrier", "almost-barrier", "rejected"]
+
+EVIDENCE_ORDER: dict[str, int] = {"proved": 2, "conditional": 1, "estimated": 0}
+CLASS_ORDER: dict[str, int] = {"barrier": 2, "almost-barrier": 1, "rejected": 0}
+
+DEFAULT_EPSILON_MAX = 0.01
+DEFAULT_TAU = 1e-9
+DEFAULT_DEPTH = 2
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything that can change a result; all recorded in the certificate."""
+
+    mode: Literal["interval", "sampled"] = "interval"
+    depth: int = DEFAULT_DEPTH
+    tau: float = DEFAULT_TAU
+    epsilon_max: float = DEFAULT_EPSILON_MAX
+    epsilon_max_source: str = "default"
+    require: tuple[str, str] = ("proved", "almost-barrier")
+    witness_depth: int = 12
+    max_leaves_per_cell: int = 4096
+    tight: bool = True  # a test-only switch: False uses plain IBP everywhere
+    chunk_size: int = 4096
+    workers: int = field(default_factory=default_workers)
+    near_boundary_only: bool = False  # the learner's quick loop: no refinement, no extras
+
+    def recorded(self) -> dict[str, object]:
+        """The settings that define the result (execution details excluded)."""
+        d = asdict(self)
+        for k in ("chunk_size", "workers"):
+            d.pop(k)
+        d["require"] = list(self.require)
+        return d
