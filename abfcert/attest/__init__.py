@@ -15,6 +15,7 @@ from abfcert.attest.files import write_atomic
 from abfcert.attest.keys import (
     EXAMPLE_KEY_ID,
     default_key_dir,
+    example_private_key_path,
     example_public_key_path,
     generate_keypair,
     is_example_key,
@@ -36,6 +37,7 @@ __all__ = [
     "Verified",
     "canonicalize",
     "default_key_dir",
+    "example_private_key_path",
     "example_public_key_path",
     "generate_keypair",
     "is_example_key",

@@ -140,6 +140,15 @@ def example_public_key_path() -> Path:
     )
 
 
+def example_private_key_path() -> Path:
+    """The shipped example private key (deliberately public: it signs the shipped examples)."""
+    for path in _EXAMPLE_PUBLIC_CANDIDATES:
+        key = path.with_suffix(".key")
+        if key.is_file():
+            return key
+    raise InputError(f"the example private key {EXAMPLE_KEY_NAME}.key is missing from this installation")
+
+
 def load_example_public_key() -> Ed25519PublicKey:
     """The shipped example public key, refused unless its id is :data:`EXAMPLE_KEY_ID`."""
     path = example_public_key_path()

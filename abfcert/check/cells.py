@@ -186,7 +186,7 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
     result_w: Witnesses | None = None
     w_cells = np.empty(0, dtype=np.int64)
     searched = 0
-    if pend.size and p.candidate.loop.kind == "continuous" and not s.near_boundary_only:
+    if pend.size and p.candidate.loop.kind == "continuous" and s.search and not s.near_boundary_only:
         # one search per uncertified cell: its leaf with the smallest Lie lower bound
         order = np.lexsort((pend_lie, pend))
         first = order[np.r_[True, pend[order][1:] != pend[order][:-1]]]

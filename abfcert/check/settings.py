@@ -37,11 +37,12 @@ class Settings:
     chunk_size: int = 4096
     workers: int = field(default_factory=default_workers)
     near_boundary_only: bool = False  # the learner's quick loop: no refinement, no extras
+    search: bool = True  # False in `verify --recheck`: recorded witnesses are re-proved instead
 
     def recorded(self) -> dict[str, object]:
         """The settings that define the result (execution details excluded)."""
         d = asdict(self)
-        for k in ("chunk_size", "workers"):
+        for k in ("chunk_size", "workers", "search"):
             d.pop(k)
         d["require"] = list(self.require)
         return d

@@ -1,0 +1,3 @@
+from abfcert.cli.main import main
+
+main()

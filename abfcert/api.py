@@ -1,0 +1,146 @@
+"""The Python API: ``abfcert.check(...) -> Certificate`` and ``abfcert.verify(...)``.
+
+The learner's adversarial loop calls :func:`check`; the CLI is a thin layer over these.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from rich.console import Console
+
+from abfcert.check.run import CheckResult, check_candidate
+from abfcert.check.settings import DEFAULT_DEPTH, DEFAULT_EPSILON_MAX, DEFAULT_TAU, Settings, default_workers
+from abfcert.check.verify import VerifyReport, verify_certificate
+from abfcert.schema import read_bytes
+
+
+def build_settings(
+    *,
+    depth: int | None = None,
+    workers: int | None = None,
+    epsilon_max: float | None = None,
+    require: tuple[str, str] | None = None,
+    mode: str | None = None,
+    tau: float | None = None,
+    chunk_size: int = 4096,
+    near_boundary_only: bool = False,
+) -> Settings:
+    return Settings(
+        mode=mode or "interval",  # type: ignore[arg-type]
+        depth=DEFAULT_DEPTH if depth is None else depth,
+        tau=DEFAULT_TAU if tau is None else tau,
+        epsilon_max=DEFAULT_EPSILON_MAX if epsilon_max is None else epsilon_max,
+        epsilon_max_source="default" if epsilon_max is None else "--epsilon-max",
+        require=require or ("proved", "almost-barrier"),
+        chunk_size=chunk_size,
+        workers=default_workers() if workers is None else workers,
+        near_boundary_only=near_boundary_only,
+    )
+
+
+def check_bytes(
+    data: bytes,
+    settings: Settings,
+    *,
+    transitions: Path | None = None,
+    show_progress: bool = False,
+    console: Console | None = None,
+) -> CheckResult:
+    """Run the check on candidate bytes, with a progress bar when asked."""
+    if settings.mode == "sampled":
+        from abfcert.check.sampled import check_sampled
+
+        if transitions is None:
+            from abfcert.errors import InputError
+
+            raise InputError("the sampled mode needs --transitions (write the queries with --emit-queries)")
+        return check_sampled(data, read_bytes(transitions, what="transitions"), settings)
+    if not show_progress:
+        return check_candidate(data, settings)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TimeElapsedColumn(),
+        console=console or Console(stderr=True),
+        transient=True,
+    ) as bar:
+        task = bar.add_task("checking cells", total=None, rate="")
+        import time
+
+        t0 = time.perf_counter()
+
+        def progress(done: int, total: int) -> None:
+            dt = max(time.perf_counter() - t0, 1e-9)
+            bar.update(task, completed=done, total=total, rate=f"{done / dt:,.0f} cells/s")
+
+        def stage(name: str) -> None:
+            bar.update(task, description=name)
+
+        return check_candidate(data, settings, progress=progress, stage=stage)
+
+
+def sign_and_write(statement: dict[str, object], private_key: object, path: Path) -> bytes:
+    """Sign the statement and write the DSSE envelope atomically; returns the bytes."""
+    from abfcert import attest
+
+    envelope = attest.sign(statement, private_key)  # type: ignore[arg-type]
+    attest.write_atomic(path, envelope)
+    return envelope
+
+
+def write_report(envelope: bytes, candidate: bytes | None, path: Path) -> None:
+    from abfcert.report import report_from_envelope
+
+    report_from_envelope(envelope, candidate, path)
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """A finished check: the statement (payload), its predicate, and the signed envelope."""
+
+    statement: dict[str, object]
+    predicate: object
+    envelope: bytes | None
+    result: CheckResult
+
+
+def check(
+    candidate: str | Path | bytes,
+    *,
+    settings: Settings | None = None,
+    key: object | None = None,
+    output: str | Path | None = None,
+    transitions: str | Path | None = None,
+    **options: object,
+) -> Certificate:
+    """Check a candidate (a path or the exact bytes). With ``key`` (an Ed25519 private key)
+    the statement is signed, and with ``output`` also written atomically."""
+    data = candidate if isinstance(candidate, bytes) else read_bytes(candidate, what="candidate")
+    s = settings or build_settings(**options)  # type: ignore[arg-type]
+    result = check_bytes(data, s, transitions=Path(transitions) if transitions else None)
+    envelope = None
+    if key is not None:
+        from abfcert import attest
+
+        envelope = attest.sign(result.statement, key)  # type: ignore[arg-type]
+        if output is not None:
+            attest.write_atomic(Path(output), envelope)
+    return Certificate(result.statement, result.predicate, envelope, result)
+
+
+def verify(
+    certificate: str | Path | bytes,
+    *,
+    candidate: str | Path | bytes | None = None,
+    pubkey: object | None = None,
+    recheck: bool = False,
+) -> VerifyReport:
+    env = certificate if isinstance(certificate, bytes) else read_bytes(certificate, what="certificate")
+    cand = candidate if isinstance(candidate, bytes) or candidate is None else read_bytes(candidate, what="candidate")
+    return verify_certificate(env, candidate=cand, pubkey=pubkey, do_recheck=recheck)  # type: ignore[arg-type]

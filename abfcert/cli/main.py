@@ -1,0 +1,246 @@
+"""The ``abfcert`` command line.
+
+Exit codes: ``check`` 0 when the verdict meets ``--require``, 1 when it does not; ``verify`` 0
+when every check passes, 1 when any fails (it says which); 2 for bad input everywhere
+(malformed, hostile or ill-posed files or arguments). Errors are one line, never a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one BLAS thread per process (measured 15–50× faster here)
+
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import click  # noqa: E402
+from rich.console import Console  # noqa: E402
+
+from abfcert.errors import EXIT_BAD_INPUT, AbfcertError, InputError  # noqa: E402
+
+EXIT_HELP = """\b
+Exit codes:
+  0  the verdict meets --require (check) / every check passed (verify)
+  1  the verdict does not meet --require / a check failed (it says which)
+  2  bad input: malformed, hostile or ill-posed files or arguments"""
+
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
+
+
+_LAZY = {
+    "torcs": ("abfcert.torcs.cli", "torcs", "TORCS simulator setup and tools (the torcs extra)"),
+    "train": ("abfcert.learn.cli", "train", "Train policies and barrier candidates (the learn extra)"),
+}
+
+
+class _Group(click.Group):
+    """Handles errors (one line, documented exit codes) and loads optional extras lazily."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted([*super().list_commands(ctx), *_LAZY])
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name in _LAZY and name not in self.commands:
+            module, attr, help_text = _LAZY[name]
+            try:
+                import importlib
+
+                return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
+            except ImportError as exc:
+                msg = f"`abfcert {name}` needs an extra: {exc}"
+
+                @click.command(name=name, help=help_text, context_settings={"ignore_unknown_options": True})
+                @click.argument("args", nargs=-1, type=click.UNPROCESSED)
+                def missing(args: tuple[str, ...]) -> None:
+                    raise InputError(msg)
+
+                return missing
+        return super().get_command(ctx, name)
+
+    def invoke(self, ctx: click.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except AbfcertError as exc:
+            err.print(f"[red]error:[/red] {exc.one_line()}", markup=True, highlight=False)
+            sys.exit(exc.exit_code)
+        except KeyboardInterrupt:
+            err.print("interrupted")
+            sys.exit(130)
+        except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException, SystemExit):
+            raise
+        except Exception as exc:  # noqa: BLE001 - never a traceback for users
+            if os.environ.get("ABFCERT_DEBUG"):
+                raise
+            err.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc} (set ABFCERT_DEBUG=1 for details)")
+            sys.exit(3)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]}, epilog=EXIT_HELP)
+@click.version_option(package_name="abfcert")
+def cli() -> None:
+    """Learn and certify neural almost-barrier functions for path-tracking controllers."""
+
+
+def _load_private_key(key: str | None) -> tuple[object, str]:
+    from abfcert import attest
+
+    if key:
+        return attest.load_private_key(key), f"key {key}"
+    own = attest.default_key_dir() / "abfcert-ed25519.key"
+    if own.is_file():
+        return attest.load_private_key(own), f"your key {own}"
+    return attest.load_private_key(attest.example_private_key_path()), "the public EXAMPLE key (integrity only, not authority)"
+
+
+@cli.command(epilog=EXIT_HELP)
+@click.argument("candidate", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="certificate path [default: <candidate>.certificate.json]")
+@click.option("--key", type=click.Path(dir_okay=False), help="Ed25519 private key (PEM) [default: yours from `abfcert keygen`, else the example key]")
+@click.option("--depth", type=click.IntRange(0, 8), default=None, help="bisection refinement depth [default: 2]")
+@click.option("--workers", type=click.IntRange(1, 256), default=None, help="worker processes [default: all cores]")
+@click.option("--epsilon-max", type=click.FloatRange(0, 1), default=None, help="largest ε for almost-barrier [default: 0.01]")
+@click.option("--require", nargs=2, type=(click.Choice(["proved", "conditional", "estimated"]), click.Choice(["barrier", "almost-barrier", "rejected"])), default=None, help="weakest acceptable verdict [default: proved almost-barrier]")
+@click.option("--mode", type=click.Choice(["interval", "sampled"]), default=None, help="interval (sound) or sampled (the paper's estimate)")
+@click.option("--tau", type=click.FloatRange(0, None), default=None, help="certification margin τ ≥ 0 [default: 1e-9]")
+@click.option("--chunk-size", type=click.IntRange(1, 1_000_000), default=4096, show_default=True)
+@click.option("--transitions", type=click.Path(dir_okay=False), help="sampled mode: transitions answering --emit-queries")
+@click.option("--emit-queries", type=click.Path(dir_okay=False), help="sampled mode: write the states needing transitions, then stop")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False), help="also write the HTML safety report")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+def check(candidate: str, output: str | None, key: str | None, depth: int | None, workers: int | None, epsilon_max: float | None, require: tuple[str, str] | None, mode: str | None, tau: float | None, chunk_size: int, transitions: str | None, emit_queries: str | None, report_path: str | None, quiet: bool) -> None:
+    """Certify CANDIDATE and write a signed certificate."""
+    from abfcert.api import build_settings, check_bytes, sign_and_write
+    from abfcert.cli.summary import print_summary
+    from abfcert.schema import read_bytes
+
+    data = read_bytes(candidate, what="candidate")
+    settings = build_settings(depth=depth, workers=workers, epsilon_max=epsilon_max, require=require, mode=mode, tau=tau, chunk_size=chunk_size)
+    out_path = Path(output) if output else Path(candidate).with_suffix(".certificate.json")
+    if emit_queries:
+        from abfcert.check.sampled import emit_queries as emit
+
+        n = emit(data, Path(emit_queries))
+        err.print(f"wrote {n:,} queries to {emit_queries}; answer them with a driver, then run check --transitions")
+        return
+    private_key, key_desc = _load_private_key(key)
+    result = check_bytes(data, settings, transitions=Path(transitions) if transitions else None, show_progress=not quiet, console=err)
+    envelope = sign_and_write(result.statement, private_key, out_path)
+    if report_path:
+        from abfcert.api import write_report
+
+        write_report(envelope, data, Path(report_path))
+    print_summary(result.predicate, out, signature=f"certificate: {out_path} (signed with {key_desc})" + (f"; report: {report_path}" if report_path else ""))
+    sys.exit(0 if result.predicate.verdict.meets_requirement else 1)
+
+
+@cli.command(epilog=EXIT_HELP)
+@click.argument("certificate", type=click.Path(dir_okay=False))
+@click.option("--candidate", type=click.Path(dir_okay=False), help="the candidate file, to check its hash (needed for --recheck)")
+@click.option("--pubkey", type=click.Path(dir_okay=False), help="trusted public key (PEM) [default: the example key]")
+@click.option("--recheck", is_flag=True, help="re-run the check and compare decisions, ε, witnesses and zero points")
+@click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True)
+def verify(certificate: str, candidate: str | None, pubkey: str | None, recheck: bool, workers: int) -> None:
+    """Audit a certificate: signature, schema, candidate hash, arithmetic [, re-check]."""
+    from abfcert import attest
+    from abfcert.check.verify import verify_certificate
+    from abfcert.schema import read_bytes
+
+    env = read_bytes(certificate, what="certificate")
+    cand = read_bytes(candidate, what="candidate") if candidate else None
+    key = attest.load_public_key(pubkey) if pubkey else None
+    if recheck and cand is None:
+        raise InputError("--recheck needs --candidate")
+    rep = verify_certificate(env, candidate=cand, pubkey=key, do_recheck=recheck, workers=workers)
+    for f in rep.findings:
+        mark = "[green]ok[/green]  " if f.passed else "[red]FAIL[/red]"
+        out.print(f"{mark} {f.name}: {f.detail}")
+    if rep.example_key:
+        out.print("[yellow]note:[/yellow] signed with the deliberately public EXAMPLE key: this proves integrity, not authority")
+    elif rep.keyid and not rep.key_trusted:
+        out.print("[yellow]note:[/yellow] the signing key is not trusted")
+    if rep.ok:
+        out.print("[bold green]valid[/bold green]")
+        sys.exit(0)
+    failed = ", ".join(f.name for f in rep.findings if not f.passed)
+    out.print(f"[bold red]invalid[/bold red]: failed {failed}")
+    sys.exit(1)
+
+
+@cli.command()
+@click.argument("certificate", type=click.Path(dir_okay=False))
+@click.option("--pubkey", type=click.Path(dir_okay=False), help="trusted public key (PEM)")
+def show(certificate: str, pubkey: str | None) -> None:
+    """Print a human summary of a certificate (after checking its signature)."""
+    from abfcert import attest
+    from abfcert.check.verify import open_certificate
+    from abfcert.cli.summary import print_summary
+    from abfcert.schema import read_bytes
+
+    env = read_bytes(certificate, what="certificate")
+    key = attest.load_public_key(pubkey) if pubkey else None
+    v, pred = open_certificate(env, [key] if key else None)
+    sig = f"signature valid, key {v.keyid[:16]}…" + (" (the public EXAMPLE key: integrity, not authority)" if v.is_example_key else "")
+    print_summary(pred, out, signature=sig)
+
+
+@cli.command()
+@click.option("--out", "directory", type=click.Path(file_okay=False), default=None, help="directory [default: your config dir]")
+@click.option("--name", default="abfcert-ed25519", show_default=True)
+@click.option("--force", is_flag=True, help="overwrite an existing key pair")
+def keygen(directory: str | None, name: str, force: bool) -> None:
+    """Create an Ed25519 key pair for signing certificates (private key mode 0600)."""
+    from abfcert import attest
+
+    d = Path(directory) if directory else attest.default_key_dir()
+    priv, pub = d / f"{name}.key", d / f"{name}.pub"
+    kid = attest.generate_keypair(priv, pub, overwrite=force)
+    out.print(f"private key {priv} (mode 0600)\npublic key  {pub}\nkey id      {kid}")
+
+
+@cli.command()
+@click.argument("certificate", type=click.Path(dir_okay=False))
+@click.option("--candidate", type=click.Path(dir_okay=False), help="the candidate (for barrier plots)")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
+def report(certificate: str, candidate: str | None, output: str) -> None:
+    """Render the self-contained HTML safety report of a certificate."""
+    from abfcert.api import write_report
+    from abfcert.schema import read_bytes
+
+    env = read_bytes(certificate, what="certificate")
+    cand = read_bytes(candidate, what="candidate") if candidate else None
+    write_report(env, cand, Path(output))
+    out.print(f"report: {output}")
+
+
+@cli.group()
+def schema() -> None:
+    """The JSON Schema files of the file formats."""
+
+
+@schema.command("generate")
+@click.option("--check", "check_only", is_flag=True, help="fail when the committed files differ")
+@click.option("--dir", "directory", type=click.Path(file_okay=False), default=None)
+def schema_generate(check_only: bool, directory: str | None) -> None:
+    """Write schemas/*.schema.json from the pydantic models."""
+    from abfcert.schema.generate import write_schemas
+
+    changed = write_schemas(Path(directory) if directory else None, check_only=check_only)
+    if check_only and changed:
+        raise InputError(f"schema files are out of date: {', '.join(changed)} (run `abfcert schema generate`)")
+    out.print("schemas up to date" if not changed else f"wrote {', '.join(changed)}")
+
+
+def main() -> None:
+    try:
+        cli.main(standalone_mode=True)
+    except SystemExit:
+        raise
+    except Exception as exc:  # pragma: no cover - the group handles everything
+        err.print(f"internal error: {exc}")
+        sys.exit(3)
+
+
+__all__ = ["EXIT_BAD_INPUT", "cli", "main"]
