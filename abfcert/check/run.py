@@ -13,7 +13,7 @@ import time
 import zlib
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from datetime import UTC, datetime
 import multiprocessing
 
@@ -138,7 +138,10 @@ def run_cells(
             if progress:
                 progress(done, total)
     else:
-        ctx = multiprocessing.get_context("spawn")
+        # fork: no re-import of the caller's __main__ (scripts without a main guard work) and
+        # no start-up cost; the workers use no threads (one BLAS thread each)
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        ctx = multiprocessing.get_context(method)
         with ProcessPoolExecutor(
             max_workers=s.workers, mp_context=ctx, initializer=_init_worker, initargs=(candidate_bytes, s)
         ) as pool:
@@ -166,8 +169,9 @@ def _histogram(values: F64) -> cm.Histogram:
     if v.size == 0:
         return cm.Histogram(edges=[], counts=[], below=0, above=0)
     lo, hi = float(v.min()), float(v.max())
-    if lo == hi:
-        lo, hi = lo - 0.5, hi + 0.5
+    pad = 1e-6 * max(1.0, abs(lo), abs(hi))
+    if hi - lo < pad:
+        lo, hi = lo - pad, hi + pad
     counts, edges = np.histogram(v, bins=HIST_BINS, range=(lo, hi))
     return cm.Histogram(edges=[float(e) for e in edges], counts=[int(c) for c in counts], below=0, above=0)
 
@@ -535,5 +539,17 @@ def _compare_claims(cand: Candidate, eps: float | None, klass: str) -> list[cm.C
     return out
 
 
-__all__ = ["CheckResult", "check_candidate", "decode_decisions", "run_cells"]
-_ = replace
+def uncertified_points(result: CheckResult) -> F64:
+    """Counterexample states for the learner: the centre of every uncertified cell's leak hull
+    and every witness point (over the domain dimensions)."""
+    c = result.cells
+    b_status = c.status[np.searchsorted(c.index, c.b_index)] if c.b_index.size else np.empty(0, np.uint8)
+    unc = (b_status == UNDECIDED) | (b_status == VIOLATION)
+    centres = 0.5 * c.leak_lo[unc] + 0.5 * c.leak_hi[unc]
+    if c.witnesses is not None and c.witnesses.proved.size:
+        pts = c.witnesses.fixed[:, list(result.problem.dim_columns)]
+        centres = np.concatenate([centres, pts])
+    return centres[np.isfinite(centres).all(axis=1)]
+
+
+__all__ = ["CheckResult", "check_candidate", "decode_decisions", "run_cells", "uncertified_points"]

@@ -27,7 +27,7 @@ Exit codes:
   2  bad input: malformed, hostile or ill-posed files or arguments"""
 
 err = Console(stderr=True, highlight=False)
-out = Console(highlight=False)
+out = Console(highlight=False, soft_wrap=True)
 
 
 _LAZY = {
@@ -64,7 +64,7 @@ class _Group(click.Group):
         try:
             return super().invoke(ctx)
         except AbfcertError as exc:
-            err.print(f"[red]error:[/red] {exc.one_line()}", markup=True, highlight=False)
+            click.echo(f"error: {exc.one_line()}", err=True)  # one line, never wrapped
             sys.exit(exc.exit_code)
         except KeyboardInterrupt:
             err.print("interrupted")
@@ -74,7 +74,8 @@ class _Group(click.Group):
         except Exception as exc:  # noqa: BLE001 - never a traceback for users
             if os.environ.get("ABFCERT_DEBUG"):
                 raise
-            err.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc} (set ABFCERT_DEBUG=1 for details)")
+            msg = " ".join(f"{type(exc).__name__}: {exc}".split())
+            click.echo(f"internal error: {msg} (set ABFCERT_DEBUG=1 for details)", err=True)
             sys.exit(3)
 
 
@@ -215,6 +216,19 @@ def report(certificate: str, candidate: str | None, output: str) -> None:
     out.print(f"report: {output}")
 
 
+@cli.command(epilog=EXIT_HELP)
+@click.argument("queries", type=click.Path(dir_okay=False))
+@click.option("--candidate", type=click.Path(dir_okay=False), required=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
+@click.option("--substeps", type=click.IntRange(1, 10_000), default=10, show_default=True)
+def drive(queries: str, candidate: str, output: str, substeps: int) -> None:
+    """Answer sampled-mode QUERIES by simulating the candidate's equations (built-in driver)."""
+    from abfcert.drivers.equations import answer_file
+
+    n = answer_file(Path(candidate), Path(queries), Path(output), substeps=substeps)
+    out.print(f"wrote {n:,} transitions to {output}")
+
+
 @cli.group()
 def schema() -> None:
     """The JSON Schema files of the file formats."""
@@ -239,6 +253,8 @@ def main() -> None:
     except SystemExit:
         raise
     except Exception as exc:  # pragma: no cover - the group handles everything
+        if os.environ.get("ABFCERT_DEBUG"):
+            raise
         err.print(f"internal error: {exc}")
         sys.exit(3)
 

@@ -86,7 +86,9 @@ class Program:
         outs = []
         for e, c in zip(exprs, ctx, strict=True):
             self._context = c
-            outs.append(self._build(sympy.sympify(e) if not isinstance(e, sympy.Basic) else e))
+            if not isinstance(e, sympy.Basic):  # never sympify text: parse it with systems.parser
+                raise TypeError(f"Program needs sympy expressions, got {type(e).__name__}")
+            outs.append(self._build(e))
         self.outputs = tuple(outs)
         self.side_conditions = tuple(self._conditions)
         self.exprs = tuple(exprs)
