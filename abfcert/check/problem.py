@@ -22,7 +22,7 @@ from abfcert.interval.crown import CrownModel
 from abfcert.interval.crown import output_bounds as crown_output_bounds
 from abfcert.interval.mlp import Network, build_network, forward_point, jacobian_bounds, value_bounds
 from abfcert.interval.rounding import F64
-from abfcert.interval.taylor import TaylorModel, value_and_gradient_bounds
+from abfcert.interval.taylor import TaylorModel, value_and_gradient_bounds, value_bounds_mean_value
 from abfcert.schema.candidate import (
     AnalyticController,
     Candidate,
@@ -133,14 +133,17 @@ class BarrierModel:
     net: Network
     taylor: TaylorModel | None
 
-    def value_bounds(self, lo: F64, hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+    def value_bounds(self, lo: F64, hi: F64, *, method: str = "ibp") -> tuple[F64, F64]:
+        """B over boxes by ``ibp``, the ``mean_value`` form with an IBP gradient, or the
+        ``taylor`` mean-value form (each sound; callers intersect them)."""
         n_lo, n_hi = self.normaliser.boxes(lo, hi)
-        v_lo, v_hi = value_bounds(self.net, n_lo, n_hi)
-        v_lo, v_hi = v_lo[:, 0], v_hi[:, 0]
-        if tight and self.taylor is not None:
-            t_lo, t_hi, _, _ = value_and_gradient_bounds(self.taylor, n_lo, n_hi)
-            v_lo, v_hi = np.maximum(v_lo, t_lo), np.minimum(v_hi, t_hi)
-        return v_lo, v_hi
+        if method == "ibp" or self.taylor is None:
+            v_lo, v_hi = value_bounds(self.net, n_lo, n_hi)
+            return v_lo[:, 0], v_hi[:, 0]
+        if method == "mean_value":
+            return value_bounds_mean_value(self.taylor, n_lo, n_hi)
+        t_lo, t_hi, _, _ = value_and_gradient_bounds(self.taylor, n_lo, n_hi)
+        return t_lo, t_hi
 
     def value_and_gradient_bounds(
         self, lo: F64, hi: F64, *, tight: bool = True

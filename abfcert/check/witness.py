@@ -175,26 +175,30 @@ def search(p: Problem, lo: F64, hi: F64, *, depth: int, tight: bool = True) -> W
     width = hi - lo
     g = p.barrier.gradient_points(x)
     direction = np.where(g >= 0, 1.0, -1.0)
-    todo = has_root.copy()
-    for k in range(2, depth + 2):
-        if not todo.any():
-            break
-        idx = np.nonzero(todo)[0]
-        rho = width[idx] * (0.5**k)
-        b_lo = np.maximum(x[idx] - rho, lo[idx])
-        b_hi = np.minimum(x[idx] + rho, hi[idx])
-        pm = np.clip(x[idx] - 0.9 * rho * direction[idx], b_lo, b_hi)
-        pp = np.clip(x[idx] + 0.9 * rho * direction[idx], b_lo, b_hi)
+    # every shrinking level at once: box k has half-width (leaf width) / 2^k
+    idx = np.nonzero(has_root)[0]
+    levels = np.arange(2, depth + 2)
+    if idx.size:
+        rows = np.repeat(idx, levels.size)
+        rho = width[rows] * (0.5 ** np.tile(levels, idx.size))[:, None]
+        b_lo = np.maximum(x[rows] - rho, lo[rows])
+        b_hi = np.minimum(x[rows] + rho, hi[rows])
+        pm = np.clip(x[rows] - 0.9 * rho * direction[rows], b_lo, b_hi)
+        pp = np.clip(x[rows] + 0.9 * rho * direction[rows], b_lo, b_hi)
         _, vm_hi = point_value_bounds(p, pm)
         vp_lo, _ = point_value_bounds(p, pp)
-        up_ = lie_upper_fixed(p, b_lo, b_hi, fixed[idx], tight=tight)
-        ok = (vm_hi < 0) & (vp_lo > 0) & (up_ < 0)
-        hit = idx[ok]
+        up_ = lie_upper_fixed(p, b_lo, b_hi, fixed[rows], tight=tight)
+        ok = ((vm_hi < 0) & (vp_lo > 0) & (up_ < 0)).reshape(idx.size, levels.size)
+        # the largest proved box of each leaf
+        has = ok.any(axis=1)
+        first = np.argmax(ok, axis=1)
+        sel = np.arange(idx.size) * levels.size + first
+        hit = idx[has]
+        sel = sel[has]
         proved[hit] = True
-        box_lo[hit], box_hi[hit] = b_lo[ok], b_hi[ok]
-        p_minus[hit], p_plus[hit] = pm[ok], pp[ok]
-        lie_up[hit] = up_[ok]
-        todo[hit] = False
+        box_lo[hit], box_hi[hit] = b_lo[sel], b_hi[sel]
+        p_minus[hit], p_plus[hit] = pm[sel], pp[sel]
+        lie_up[hit] = up_[sel]
     fixed_full = fixed.copy()
     fixed_full[:, list(p.dim_columns)] = x
     return Witnesses(proved, box_lo, box_hi, p_minus, p_plus, fixed_full, lie_up)

@@ -119,3 +119,24 @@ def value_and_gradient_bounds(
     v_lo = np.where(np.isnan(v_lo), -np.inf, v_lo)
     v_hi = np.where(np.isnan(v_hi), np.inf, v_hi)
     return v_lo, v_hi, g_lo, g_hi
+
+
+def value_bounds_mean_value(model: TaylorModel, lo: F64, hi: F64) -> tuple[F64, F64]:
+    """The cheaper mean-value form ``B(c) ± Σ_k mag(G_k) r_k`` with the *IBP* gradient
+    enclosure ``G = Σ_j M_j σ′(Z_j)`` over the box (no Hessian, no remainder). Sound for the
+    same reason as :func:`value_and_gradient_bounds`; looser, and about half the cost."""
+    net = model.net
+    l1, l2 = net.layers
+    assert net.grad_layer is not None
+    c, r = _centre_and_radius(lo, hi)
+    zc = Interval(*affine_bounds(l1.affine, c, c))
+    z_box = Interval(*affine_bounds(l1.affine, lo, hi))
+    hc, _, _ = l1.activation.centre(zc)
+    _, d1, _ = l1.activation.box(z_box)
+    g_lo, g_hi = affine_bounds(net.grad_layer, d1.lo, d1.hi)
+    bc_lo, bc_hi = affine_bounds(l2.affine, hc.lo, hc.hi)
+    g_mag = np.maximum(np.abs(g_lo), np.abs(g_hi))
+    spread = up((g_mag * r).sum(axis=1) * (1.0 + gamma(model.n_in + 2)) + FLOOR)
+    v_lo = down(bc_lo[:, 0] - spread)
+    v_hi = up(bc_hi[:, 0] + spread)
+    return np.where(np.isnan(v_lo), -np.inf, v_lo), np.where(np.isnan(v_hi), np.inf, v_hi)
