@@ -67,10 +67,13 @@ def proven_zeros(p: Problem, lo: F64, hi: F64) -> tuple[np.ndarray, np.ndarray]:
     n, d = lo.shape
     if n == 0:
         return np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int16)
-    pts = _probe_points(lo, hi)
-    k = pts.shape[1]
-    v_lo, v_hi = point_value_bounds(p, pts.reshape(n * k, d))
-    v_lo, v_hi = v_lo.reshape(n, k), v_hi.reshape(n, k)
+    pts = _probe_points(lo, hi).reshape(-1, d)
+    k = 1 + (1 << d)
+    # neighbouring cells share corners: bound every distinct point once
+    uniq, inv = np.unique(pts, axis=0, return_inverse=True)
+    u_lo, u_hi = point_value_bounds(p, uniq)
+    inv = inv.reshape(-1)
+    v_lo, v_hi = u_lo[inv].reshape(n, k), u_hi[inv].reshape(n, k)
     neg = np.argmin(v_hi, axis=1)
     pos = np.argmax(v_lo, axis=1)
     rows = np.arange(n)
@@ -104,12 +107,62 @@ def _area(g_lo: F64, g_hi: F64, lo: F64, hi: F64, dom_w: F64) -> F64:
     return np.where(denom > 0, vol * norm / np.where(denom > 0, denom, 1.0), fallback)  # type: ignore[no-any-return]
 
 
+BLOCK_LEVELS = (4, 2)
+"""Cells per block edge of the coarse levels of the classification (see :func:`classify`).
+Measured on a paper-size candidate: blocks of 16 or 8 cells stay undecided ~75 % of the time
+(useless), blocks of 4 and 2 decide ~55 % and ~85 %; the two levels cut the number of cells
+bounded individually to ~20 %."""
+
+
+def classify(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> tuple[np.ndarray, F64, F64]:
+    """Status OUTSIDE / INSIDE / CERTIFIED(= boundary candidate) per cell, and B bounds.
+
+    Coarse to fine: blocks of 4, then 2 cells per edge, aligned to the global grid, are
+    bounded first; every cell of a block whose B bounds exclude 0 takes the block's sign (B
+    has that sign on the whole block, so on the cell). Only cells in undecided blocks are
+    bounded themselves. A cell's status depends on the cell and its fixed global blocks only,
+    never on the chunk. B bounds are returned for the cells bounded individually (NaN for the
+    others, which are never boundary candidates)."""
+    n = index.size
+    status = np.full(n, 255, dtype=np.uint8)
+    b_lo = np.full(n, np.nan)
+    b_hi = np.full(n, np.nan)
+    multi = np.stack(grid.multi_index(index), axis=1)
+    shape = np.array(grid.shape)
+    todo = np.arange(n)
+    for f in BLOCK_LEVELS:
+        if todo.size == 0:
+            break
+        size = np.minimum(f, shape)
+        if (size <= 1).all():
+            continue
+        start = (multi[todo] // size) * size
+        keys, inv = np.unique(start, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        stop = np.minimum(keys + size, shape)
+        k_lo = np.stack([grid.edges[i][keys[:, i]] for i in range(grid.n_dims)], axis=1)
+        k_hi = np.stack([grid.edges[i][stop[:, i]] for i in range(grid.n_dims)], axis=1)
+        v_lo, v_hi = value_bounds(p, k_lo, k_hi, tight=s.tight)
+        out = v_hi[inv] < 0
+        ins = v_lo[inv] > 0
+        status[todo[out]] = OUTSIDE
+        status[todo[ins]] = INSIDE
+        todo = todo[~(out | ins)]
+    if todo.size:
+        lo, hi = grid.boxes(index[todo])
+        c_lo, c_hi = value_bounds(p, lo, hi, tight=s.tight)
+        status[todo] = np.where(c_hi < 0, OUTSIDE, np.where(c_lo > 0, INSIDE, CERTIFIED))
+        b_lo[todo], b_hi[todo] = c_lo, c_hi
+    return status, b_lo, b_hi
+
+
 def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> ChunkResult:
-    lo, hi = grid.boxes(index)
-    b_lo, b_hi = value_bounds(p, lo, hi, tight=s.tight)
-    status = np.where(b_hi < 0, OUTSIDE, np.where(b_lo > 0, INSIDE, CERTIFIED)).astype(np.uint8)
+    status, b_lo, b_hi = classify(p, grid, s, index)
     cand = np.nonzero(status == CERTIFIED)[0]
-    c_lo, c_hi = lo[cand], hi[cand]
+    lo, hi = grid.boxes(index[cand])
+    cand_rows = cand
+    cand = np.arange(cand.size)
+    c_lo, c_hi = lo, hi
     n_c = cand.size
     zero, pair = proven_zeros(p, c_lo, c_hi)
     dom_w = p.domain_hi - p.domain_lo
@@ -194,21 +247,21 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
         searched = first.size
         hit = w.proved
         c_status[pend[first][hit]] = VIOLATION
-        w_cells = index[cand[pend[first][hit]]]
+        w_cells = index[cand_rows[pend[first][hit]]]
         result_w = Witnesses(
             w.proved[hit], w.box_lo[hit], w.box_hi[hit], w.p_minus[hit], w.p_plus[hit], w.fixed[hit], w.lie_upper[hit]
         )
-    status[cand] = c_status
+    status[cand_rows] = c_status
 
-    enc_failed, enc_worst = _enclosure(p, grid, s, index, status, lo, hi)
+    enc_failed, enc_worst = _enclosure(p, grid, s, index, status)
     return ChunkResult(
         index=index,
         status=status,
-        b_index=index[cand],
+        b_index=index[cand_rows],
         zero=zero,
         zero_pair=pair,
-        b_lo=b_lo[cand],
-        b_hi=b_hi[cand],
+        b_lo=b_lo[cand_rows],
+        b_hi=b_hi[cand_rows],
         # a cell whose leaves all dropped out has no Lie bound to report
         lie_lo=np.where(lie_worst == np.inf, np.nan, lie_worst),
         orient=orient,
@@ -226,7 +279,7 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
 
 
 def _enclosure(
-    p: Problem, grid: Grid, s: Settings, index: np.ndarray, status: np.ndarray, lo: F64, hi: F64
+    p: Problem, grid: Grid, s: Settings, index: np.ndarray, status: np.ndarray
 ) -> tuple[np.ndarray, F64]:
     """Cells touching ∂D without a proof of ``B_U < 0`` (after refinement), and their worst
     upper bound."""
@@ -235,7 +288,7 @@ def _enclosure(
     if rows.size == 0:
         return np.empty(0, dtype=np.int64), np.empty(0)
     pend = np.arange(rows.size)
-    p_lo, p_hi = lo[rows], hi[rows]
+    p_lo, p_hi = grid.boxes(index[rows])
     worst = np.full(rows.size, -np.inf)
     _, b_hi0 = value_bounds(p, p_lo, p_hi, tight=s.tight)
     np.maximum.at(worst, pend, b_hi0)

@@ -258,8 +258,8 @@ def check_candidate(
 
     if stage:
         stage("separation")
-    sep_unsafe = [check_box(p, grid, s, b, i, unsafe=True) for i, b in enumerate(cand.unsafe)]
-    sep_init = [check_box(p, grid, s, b, i, unsafe=False) for i, b in enumerate(cand.initial)]
+    sep_unsafe = [check_box(p, grid, s, b, i, unsafe=True, status=cells.status) for i, b in enumerate(cand.unsafe)]
+    sep_init = [check_box(p, grid, s, b, i, unsafe=False, status=cells.status) for i, b in enumerate(cand.initial)]
     t = mark("separation", t)
 
     hidden_res = None

@@ -215,11 +215,11 @@ def check_sampled(candidate_bytes: bytes, transitions_bytes: bytes, settings: Se
         leak_hi=np.where(ok[:, None], np.nan, hi),
     )
     _ = n_dims
-    sep_unsafe = [check_box(p, grid, s, b, i, unsafe=True) for i, b in enumerate(cand.unsafe)]
-    sep_init = [check_box(p, grid, s, b, i, unsafe=False) for i, b in enumerate(cand.initial)]
+    sep_unsafe = [check_box(p, grid, s, b, i, unsafe=True, status=status) for i, b in enumerate(cand.unsafe)]
+    sep_init = [check_box(p, grid, s, b, i, unsafe=False, status=status) for i, b in enumerate(cand.initial)]
     from abfcert.check.cells import _enclosure
 
-    enc_failed, enc_worst = _enclosure(p, grid, s, result_cells.index, status, all_lo, all_hi)
+    enc_failed, enc_worst = _enclosure(p, grid, s, result_cells.index, status)
     result_cells.enclosure_failed, result_cells.enclosure_worst = enc_failed, enc_worst
     hidden_res = None
     if p.hidden:

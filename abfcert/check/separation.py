@@ -36,10 +36,25 @@ def _full_box(p: Problem, box: Box) -> tuple[list[float], list[float]]:
     return lo, hi
 
 
-def check_box(p: Problem, grid: Grid, s: Settings, box: Box, index: int, *, unsafe: bool) -> BoxResult:
-    """Prove the sign of B on ``box`` cell by cell."""
+def check_box(
+    p: Problem,
+    grid: Grid,
+    s: Settings,
+    box: Box,
+    index: int,
+    *,
+    unsafe: bool,
+    status: np.ndarray | None = None,
+) -> BoxResult:
+    """Prove the sign of B on ``box`` cell by cell. Cells the main pass already proved
+    outside (for an unsafe box) or inside (for an initial box) hold on their part of the box
+    too; the others are bounded on their intersection with the box."""
     blo, bhi = _full_box(p, box)
-    cells = grid.cells_meeting(blo, bhi)
+    all_cells = grid.cells_meeting(blo, bhi)
+    cells = all_cells
+    if status is not None:
+        done = status[all_cells] == (0 if unsafe else 1)
+        cells = all_cells[~done]
     lo, hi = grid.boxes(cells)
     lo = np.maximum(lo, np.array(blo))  # the exact intersection (max/min of floats are exact)
     hi = np.minimum(hi, np.array(bhi))
@@ -68,7 +83,7 @@ def check_box(p: Problem, grid: Grid, s: Settings, box: Box, index: int, *, unsa
         owner, lo, hi = c_owner[real], c_lo[real], c_hi[real]
     failed = np.unique(owner).size
     w = float(worst.max() if unsafe else worst.min()) if cells.size else None
-    return BoxResult(index, int(cells.size), failed == 0, int(failed), w)
+    return BoxResult(index, int(all_cells.size), failed == 0, int(failed), w)
 
 
 def sample_share(p: Problem, points: F64, *, inside: bool) -> float | None:
