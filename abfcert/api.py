@@ -11,7 +11,13 @@ from pathlib import Path
 from rich.console import Console
 
 from abfcert.check.run import CheckResult, check_candidate
-from abfcert.check.settings import DEFAULT_DEPTH, DEFAULT_EPSILON_MAX, DEFAULT_TAU, Settings, default_workers
+from abfcert.check.settings import (
+    DEFAULT_DEPTH,
+    DEFAULT_EPSILON_MAX,
+    DEFAULT_TAU,
+    Settings,
+    default_workers,
+)
 from abfcert.check.verify import VerifyReport, verify_certificate
 from abfcert.schema import read_bytes
 
@@ -55,7 +61,9 @@ def check_bytes(
         if transitions is None:
             from abfcert.errors import InputError
 
-            raise InputError("the sampled mode needs --transitions (write the queries with --emit-queries)")
+            raise InputError(
+                "the sampled mode needs --transitions (write the queries with --emit-queries)"
+            )
         return check_sampled(data, read_bytes(transitions, what="transitions"), settings)
     if not show_progress:
         return check_candidate(data, settings)
@@ -141,6 +149,14 @@ def verify(
     pubkey: object | None = None,
     recheck: bool = False,
 ) -> VerifyReport:
-    env = certificate if isinstance(certificate, bytes) else read_bytes(certificate, what="certificate")
-    cand = candidate if isinstance(candidate, bytes) or candidate is None else read_bytes(candidate, what="candidate")
+    env = (
+        certificate
+        if isinstance(certificate, bytes)
+        else read_bytes(certificate, what="certificate")
+    )
+    cand = (
+        candidate
+        if isinstance(candidate, bytes) or candidate is None
+        else read_bytes(candidate, what="candidate")
+    )
     return verify_certificate(env, candidate=cand, pubkey=pubkey, do_recheck=recheck)  # type: ignore[arg-type]

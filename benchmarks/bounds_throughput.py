@@ -17,24 +17,24 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from abfcert.interval.batching import map_fixed_batches  # noqa: E402
-from abfcert.interval.crown import CrownModel, output_bounds  # noqa: E402
-from abfcert.interval.mlp import (  # noqa: E402
+from abfcert.interval.batching import map_fixed_batches
+from abfcert.interval.crown import CrownModel, output_bounds
+from abfcert.interval.mlp import (
     build_network,
     forward_point,
     gradient_point,
     jacobian_from_preactivations,
     preactivation_bounds,
 )
-from abfcert.interval.taylor import (  # noqa: E402
+from abfcert.interval.taylor import (
     TaylorModel,
     value_and_gradient_bounds,
     value_bounds_mean_value,
@@ -49,11 +49,18 @@ SHAPE = (150, 150, 33)
 def networks(scale: float, seed: int = 0):  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(seed)
     barrier = build_network(
-        [(rng.normal(0, scale, (256, 3)), rng.normal(0, 1, 256), "tanh"), (rng.normal(0, 1 / 16, (1, 256)), np.array([0.1]), "identity")]
+        [
+            (rng.normal(0, scale, (256, 3)), rng.normal(0, 1, 256), "tanh"),
+            (rng.normal(0, 1 / 16, (1, 256)), np.array([0.1]), "identity"),
+        ]
     )
     k = lambda o, i: rng.normal(0, np.sqrt(2 / i), (o, i))  # noqa: E731
     ctrl = build_network(
-        [(k(128, 3), np.zeros(128), "relu"), (k(128, 128), np.zeros(128), "relu"), (k(2, 128), np.zeros(2), "identity")]
+        [
+            (k(128, 3), np.zeros(128), "relu"),
+            (k(128, 128), np.zeros(128), "relu"),
+            (k(2, 128), np.zeros(2), "identity"),
+        ]
     )
     return barrier, ctrl
 
@@ -133,7 +140,9 @@ def tightness(scale: float, sample: int, ratio_cells: int) -> dict[str, float]:
     idx = np.sort(rng.choice(np.prod(SHAPE), sample, replace=False))
     lo, hi = grid_boxes(idx)
     t = time.process_time()
-    v_lo, v_hi, g_lo, g_hi = map_fixed_batches(lambda a, b: value_and_gradient_bounds(tm, a, b), [lo, hi])
+    v_lo, v_hi, g_lo, g_hi = map_fixed_batches(
+        lambda a, b: value_and_gradient_bounds(tm, a, b), [lo, hi]
+    )
     taylor_rate = sample / (time.process_time() - t)
     t = time.process_time()
     mv_lo, mv_hi = map_fixed_batches(lambda a, b: value_bounds_mean_value(tm, a, b), [lo, hi])
@@ -147,7 +156,9 @@ def tightness(scale: float, sample: int, ratio_cells: int) -> dict[str, float]:
     return {
         "width_ratio_grad": float(np.mean((g_hi[:n] - g_lo[:n]) / np.maximum(tg, eps))),
         "width_ratio_value": float(np.mean((v_hi[:n] - v_lo[:n]) / np.maximum(tb, eps))),
-        "width_ratio_value_cheap_mean_value": float(np.mean((mv_hi[:n] - mv_lo[:n]) / np.maximum(tb, eps))),
+        "width_ratio_value_cheap_mean_value": float(
+            np.mean((mv_hi[:n] - mv_lo[:n]) / np.maximum(tb, eps))
+        ),
         "width_ratio_controller": float(np.mean((c_hi[:n] - c_lo[:n]) / np.maximum(tc, eps))),
         "taylor_cells_per_second": float(taylor_rate),
         "mean_value_cells_per_second": float(mv_rate),
@@ -159,7 +170,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=int(np.prod(SHAPE)), help="cells of pass (a)")
     ap.add_argument("--sample", type=int, default=10_000, help="cells for the tight methods")
-    ap.add_argument("--ratio-cells", type=int, default=1_000, help="cells with a sampled true range")
+    ap.add_argument(
+        "--ratio-cells", type=int, default=1_000, help="cells with a sampled true range"
+    )
     args = ap.parse_args()
     barrier, ctrl = networks(2.0)
     wall = time.perf_counter()

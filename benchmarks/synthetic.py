@@ -29,7 +29,8 @@ def _stanley(x: np.ndarray) -> np.ndarray:
 
 
 def _ellipsoid(x: np.ndarray) -> np.ndarray:
-    ex = json.loads(open(_example_path(), "rb").read())
+    with open(_example_path(), "rb") as fh:
+        ex = json.loads(fh.read())
     rows = np.array(ex["barrier"]["layers"][0]["weights"])
     z = np.column_stack([x[:, 0], x[:, 1], x[:, 2] - 30.0]) @ rows.T
     return 1.0 - (z**2).sum(axis=1)
@@ -70,7 +71,10 @@ def build(seed: int = 0, cells: tuple[int, int, int] = (150, 150, 33)) -> bytes:
     pb = np.column_stack([phi, np.ones(len(phi))])
     bsol = np.linalg.lstsq(pb, _ellipsoid(x), rcond=None)[0]
     m = get_model("kinematic_bicycle")
-    inputs = [{"source": n, "offset": float(c), "scale": float(s)} for n, c, s in zip(m.states, centre, half, strict=True)]
+    inputs = [
+        {"source": n, "offset": float(c), "scale": float(s)}
+        for n, c, s in zip(m.states, centre, half, strict=True)
+    ]
     cand = {
         "schema_version": "abfcert/candidate/v1",
         "name": "synthetic-kinematic-paper-size",
@@ -78,7 +82,10 @@ def build(seed: int = 0, cells: tuple[int, int, int] = (150, 150, 33)) -> bytes:
         "system": {
             "model": "kinematic_bicycle",
             "states": list(m.states),
-            "controls": [{"name": "a", "lo": -3.0, "hi": 3.0}, {"name": "delta", "lo": -0.5, "hi": 0.5}],
+            "controls": [
+                {"name": "a", "lo": -3.0, "hi": 3.0},
+                {"name": "delta", "lo": -0.5, "hi": 0.5},
+            ],
             "disturbances": [{"name": "kappa", "lo": -0.01, "hi": 0.01}],
             "parameters": dict(m.parameters),
             "equations": dict(m.equations),
@@ -90,11 +97,27 @@ def build(seed: int = 0, cells: tuple[int, int, int] = (150, 150, 33)) -> bytes:
             "output": {"squash": "tanh", "low": U_LO, "high": U_HI},
             "controls": ["a", "delta"],
         },
-        "barrier": {"inputs": inputs, "layers": [_layer(v1, c1, "tanh"), _layer(bsol[None, :-1], bsol[-1:], "identity")]},
+        "barrier": {
+            "inputs": inputs,
+            "layers": [_layer(v1, c1, "tanh"), _layer(bsol[None, :-1], bsol[-1:], "identity")],
+        },
         "domain": {"dims": list(m.states), "lo": DOMAIN_LO, "hi": DOMAIN_HI},
         "grid": {"cells": list(cells)},
-        "unsafe": [{"dims": ["d_e"], "lo": [2.5], "hi": [3.0]}, {"dims": ["d_e"], "lo": [-3.0], "hi": [-2.5]}],
-        "initial": [{"dims": ["d_e", "theta_e", "v"], "lo": [-1.0, -0.2, 28.0], "hi": [1.0, 0.2, 32.0]}],
-        "mode": {"kind": "interval", "sampled": {"dt": 0.01, "jacobian_step": 0.001, "accel_bound": 5.0, "second_order_bound": 10.0}},
+        "unsafe": [
+            {"dims": ["d_e"], "lo": [2.5], "hi": [3.0]},
+            {"dims": ["d_e"], "lo": [-3.0], "hi": [-2.5]},
+        ],
+        "initial": [
+            {"dims": ["d_e", "theta_e", "v"], "lo": [-1.0, -0.2, 28.0], "hi": [1.0, 0.2, 32.0]}
+        ],
+        "mode": {
+            "kind": "interval",
+            "sampled": {
+                "dt": 0.01,
+                "jacobian_step": 0.001,
+                "accel_bound": 5.0,
+                "second_order_bound": 10.0,
+            },
+        },
     }
     return json.dumps(cand).encode()

@@ -10,7 +10,9 @@ def layer(weights: list[list[float]], bias: list[float], activation: str) -> dic
     return {"weights": weights, "bias": bias, "activation": activation}
 
 
-def quadratic_barrier(dims: list[str], radius: float = 1.0, rotation: float = 0.0) -> dict[str, Any]:
+def quadratic_barrier(
+    dims: list[str], radius: float = 1.0, rotation: float = 0.0
+) -> dict[str, Any]:
     """B = r² − Σ x_i² as square-activation MLP (optionally a rotated first layer, 2D)."""
     import math
 
@@ -22,7 +24,10 @@ def quadratic_barrier(dims: list[str], radius: float = 1.0, rotation: float = 0.
         w1 = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
     return {
         "inputs": [{"source": d} for d in dims],
-        "layers": [layer(w1, [0.0] * n, "square"), layer([[-1.0] * n], [radius * radius], "identity")],
+        "layers": [
+            layer(w1, [0.0] * n, "square"),
+            layer([[-1.0] * n], [radius * radius], "identity"),
+        ],
     }
 
 

@@ -10,7 +10,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKER_SIDE = ("schema", "systems", "interval", "check", "attest", "report", "drivers")
-FORBIDDEN = ("torch", "gymnasium", "stable_baselines3", "abfcert.learn", "abfcert.torcs", "abfcert.control")
+FORBIDDEN = (
+    "torch",
+    "gymnasium",
+    "stable_baselines3",
+    "abfcert.learn",
+    "abfcert.torcs",
+    "abfcert.control",
+)
 
 
 def _imports(path: Path) -> list[str]:
@@ -21,7 +28,11 @@ def _imports(path: Path) -> list[str]:
             names += [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names.append(node.module)
-        elif isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "import_module" and node.args:
+        elif (
+            isinstance(node, ast.Call)
+            and getattr(node.func, "attr", "") == "import_module"
+            and node.args
+        ):
             arg = node.args[0]
             if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
                 names.append(arg.value)
@@ -50,7 +61,9 @@ def test_importing_the_checker_loads_none_of_the_learner() -> None:
         "print(bad)\n"
         "sys.exit(1 if bad else 0)\n"
     )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    res = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300
+    )
     assert res.returncode == 0, res.stdout + res.stderr
 
 

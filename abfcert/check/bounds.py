@@ -95,14 +95,17 @@ def value_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> tuple[F
     if lo.shape[0] == 0:
         return np.empty(0), np.empty(0)
     first = "mean_value" if tight and p.barrier.taylor is not None else "ibp"
-    b_lo, b_hi = map_fixed_batches(lambda a, b: p.barrier.value_bounds(a, b, method=first), [lo, hi])
+    b_lo, b_hi = map_fixed_batches(
+        lambda a, b: p.barrier.value_bounds(a, b, method=first), [lo, hi]
+    )
     if tight and p.barrier.taylor is not None:
         for method in ("taylor",):
             open_ = np.nonzero((b_lo <= 0.0) & (b_hi >= 0.0))[0]
             if open_.size == 0:
                 break
             t_lo, t_hi = map_fixed_batches(
-                lambda a, b, m=method: p.barrier.value_bounds(a, b, method=m), [lo[open_], hi[open_]]
+                lambda a, b, m=method: p.barrier.value_bounds(a, b, method=m),
+                [lo[open_], hi[open_]],
             )
             b_lo[open_] = np.maximum(b_lo[open_], t_lo)
             b_hi[open_] = np.minimum(b_hi[open_], t_hi)

@@ -54,7 +54,7 @@ class ChunkResult:
 
 
 def _probe_points(lo: F64, hi: F64) -> F64:
-    n, d = lo.shape
+    d = lo.shape[1]
     k = 1 << d
     bits = (np.arange(k)[:, None] >> np.arange(d)[None, :]) & 1
     corners = np.where(bits[None] == 1, hi[:, None, :], lo[:, None, :])
@@ -204,7 +204,9 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
         clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight)
         good = clb.lie_lo > s.tau
         np.add.at(
-            area_total, parent[good], _area(clb.g_lo[good], clb.g_hi[good], ch_lo[good], ch_hi[good], dom_w)
+            area_total,
+            parent[good],
+            _area(clb.g_lo[good], clb.g_hi[good], ch_lo[good], ch_hi[good], dom_w),
         )
         bad = ~good
         new_pend = np.concatenate([parent[bad], pend[keep_whole]])
@@ -215,7 +217,12 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
         new_ghi = np.concatenate([clb.g_hi[bad], pend_g_hi[keep_whole]])
         np.minimum.at(lie_worst, parent, clb.lie_lo)
         pend, pend_lo, pend_hi, pend_lie, pend_g_lo, pend_g_hi = (
-            new_pend, new_lo, new_hi, new_lie, new_glo, new_ghi,
+            new_pend,
+            new_lo,
+            new_hi,
+            new_lie,
+            new_glo,
+            new_ghi,
         )
         if keep_whole.size:
             break
@@ -239,7 +246,12 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
     result_w: Witnesses | None = None
     w_cells = np.empty(0, dtype=np.int64)
     searched = 0
-    if pend.size and p.candidate.loop.kind == "continuous" and s.search and not s.near_boundary_only:
+    if (
+        pend.size
+        and p.candidate.loop.kind == "continuous"
+        and s.search
+        and not s.near_boundary_only
+    ):
         # one search per uncertified cell: its leaf with the smallest Lie lower bound
         order = np.lexsort((pend_lie, pend))
         first = order[np.r_[True, pend[order][1:] != pend[order][:-1]]]
@@ -249,7 +261,13 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
         c_status[pend[first][hit]] = VIOLATION
         w_cells = index[cand_rows[pend[first][hit]]]
         result_w = Witnesses(
-            w.proved[hit], w.box_lo[hit], w.box_hi[hit], w.p_minus[hit], w.p_plus[hit], w.fixed[hit], w.lie_upper[hit]
+            w.proved[hit],
+            w.box_lo[hit],
+            w.box_hi[hit],
+            w.p_minus[hit],
+            w.p_plus[hit],
+            w.fixed[hit],
+            w.lie_upper[hit],
         )
     status[cand_rows] = c_status
 

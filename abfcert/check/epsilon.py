@@ -47,7 +47,12 @@ def _ratio(num: int, den: int) -> float | None:
 
 
 def compute_epsilon(
-    status: np.ndarray, zero: np.ndarray, orient: np.ndarray, area_total: F64, area_leak: F64, n_dims: int
+    status: np.ndarray,
+    zero: np.ndarray,
+    orient: np.ndarray,
+    area_total: F64,
+    area_leak: F64,
+    n_dims: int,
 ) -> EpsilonResult:
     """``status``, ``zero``, ``orient`` and the areas are aligned over the boundary cells."""
     unc = (status == UNDECIDED) | (status == VIOLATION)

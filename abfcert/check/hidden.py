@@ -71,7 +71,9 @@ def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> Hidd
     return HiddenResult(failed == 0, faces, failed)
 
 
-def recorded_outside_share(p: Problem, full_states: F64, dims: list[str], near: np.ndarray | None) -> float | None:
+def recorded_outside_share(
+    p: Problem, full_states: F64, dims: list[str], near: np.ndarray | None
+) -> float | None:
     """Share of recorded full states (optionally only those flagged ``near``) whose hidden part
     lies outside H."""
     if full_states.shape[0] == 0 or not p.hidden:

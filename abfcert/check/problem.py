@@ -20,7 +20,13 @@ from abfcert.interval.compiler import Program
 from abfcert.interval.core import Interval, div, sub
 from abfcert.interval.crown import CrownModel
 from abfcert.interval.crown import output_bounds as crown_output_bounds
-from abfcert.interval.mlp import Network, build_network, forward_point, jacobian_bounds, value_bounds
+from abfcert.interval.mlp import (
+    Network,
+    build_network,
+    forward_point,
+    jacobian_bounds,
+    value_bounds,
+)
 from abfcert.interval.rounding import F64
 from abfcert.interval.taylor import TaylorModel, value_and_gradient_bounds, value_bounds_mean_value
 from abfcert.schema.candidate import (
@@ -35,7 +41,14 @@ from abfcert.systems.parser import parse_expression, symbol
 
 def _network(layers: list[Layer]) -> Network:
     return build_network(
-        [(np.array(l.weights, dtype=np.float64), np.array(l.bias, dtype=np.float64), l.activation) for l in layers]
+        [
+            (
+                np.array(l.weights, dtype=np.float64),
+                np.array(l.bias, dtype=np.float64),
+                l.activation,
+            )
+            for l in layers
+        ]
     )
 
 
@@ -117,7 +130,9 @@ class AnalyticPolicy:
     program: Program
 
     def bounds(self, var_lo: F64, var_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
-        outs = self.program.evaluate([Interval(var_lo[:, i], var_hi[:, i]) for i in range(var_lo.shape[1])])
+        outs = self.program.evaluate(
+            [Interval(var_lo[:, i], var_hi[:, i]) for i in range(var_lo.shape[1])]
+        )
         return np.stack([o.lo for o in outs], axis=1), np.stack([o.hi for o in outs], axis=1)
 
     def points(self, var: F64) -> F64:
@@ -261,7 +276,11 @@ def compile_candidate(c: Candidate) -> Problem:
             for u in controls
         ]
         policy = AnalyticPolicy(
-            Program(laws, [symbol(v) for v in variables], contexts=[f"controller.laws.{u}" for u in controls])
+            Program(
+                laws,
+                [symbol(v) for v in variables],
+                contexts=[f"controller.laws.{u}" for u in controls],
+            )
         )
 
     bnet = _network(c.barrier.layers)
@@ -269,7 +288,9 @@ def compile_candidate(c: Candidate) -> Problem:
         taylor = TaylorModel.build(bnet)
     except ValueError:
         taylor = None
-    barrier = BarrierModel(InputNormaliser.build(c.barrier.inputs, {d: i for i, d in enumerate(dims)}), bnet, taylor)
+    barrier = BarrierModel(
+        InputNormaliser.build(c.barrier.inputs, {d: i for i, d in enumerate(dims)}), bnet, taylor
+    )
 
     if len(c.grid.cells) != len(dims):  # pragma: no cover - schema checks it
         raise InputError("grid.cells needs one entry per domain dimension", field="grid.cells")

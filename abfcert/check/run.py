@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import multiprocessing
 import time
 import zlib
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from datetime import UTC, datetime
-import multiprocessing
 
 import numpy as np
 
@@ -42,8 +42,8 @@ from abfcert.check.verdict import claim_sentence, decide
 from abfcert.check.witness import Witnesses
 from abfcert.interval.batching import BATCH_ROWS
 from abfcert.interval.rounding import F64
-from abfcert.schema import load_candidate, sha256_hex
 from abfcert.schema import certificate as cm
+from abfcert.schema import load_candidate, sha256_hex
 from abfcert.schema.candidate import Candidate
 
 Progress = Callable[[int, int], None]
@@ -94,7 +94,9 @@ def _merge(parts: list[ChunkResult], d: int) -> ChunkResult:
     ws = [x.witnesses for x in parts if x.witnesses is not None and x.witnesses.proved.size]
     merged_w = None
     if ws:
-        merged_w = Witnesses(*(np.concatenate([getattr(w, f) for w in ws]) for f in Witnesses.__dataclass_fields__))
+        merged_w = Witnesses(
+            *(np.concatenate([getattr(w, f) for w in ws]) for f in Witnesses.__dataclass_fields__)
+        )
     e1 = np.empty(0)
     return ChunkResult(
         index=cat("index", np.empty(0, dtype=np.int64)),
@@ -143,7 +145,10 @@ def run_cells(
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         ctx = multiprocessing.get_context(method)
         with ProcessPoolExecutor(
-            max_workers=s.workers, mp_context=ctx, initializer=_init_worker, initargs=(candidate_bytes, s)
+            max_workers=s.workers,
+            mp_context=ctx,
+            initializer=_init_worker,
+            initargs=(candidate_bytes, s),
         ) as pool:
             for b, res in zip(bounds, pool.map(_work, bounds), strict=True):
                 parts.append(res)
@@ -173,7 +178,9 @@ def _histogram(values: F64) -> cm.Histogram:
     if hi - lo < pad:
         lo, hi = lo - pad, hi + pad
     counts, edges = np.histogram(v, bins=HIST_BINS, range=(lo, hi))
-    return cm.Histogram(edges=[float(e) for e in edges], counts=[int(c) for c in counts], below=0, above=0)
+    return cm.Histogram(
+        edges=[float(e) for e in edges], counts=[int(c) for c in counts], below=0, above=0
+    )
 
 
 def _witness_records(p: Problem, cells: ChunkResult) -> list[cm.Witness]:
@@ -195,7 +202,10 @@ def _witness_records(p: Problem, cells: ChunkResult) -> list[cm.Witness]:
                 lie_upper_hex=float(w.lie_upper[k]).hex(),
                 p_minus_hex=[float(x).hex() for x in w.p_minus[k]],
                 p_plus_hex=[float(x).hex() for x in w.p_plus[k]],
-                box_hex=[[float(x).hex() for x in w.box_lo[k]], [float(x).hex() for x in w.box_hi[k]]],
+                box_hex=[
+                    [float(x).hex() for x in w.box_lo[k]],
+                    [float(x).hex() for x in w.box_hi[k]],
+                ],
             )
         )
     return out
@@ -258,8 +268,14 @@ def check_candidate(
 
     if stage:
         stage("separation")
-    sep_unsafe = [check_box(p, grid, s, b, i, unsafe=True, status=cells.status) for i, b in enumerate(cand.unsafe)]
-    sep_init = [check_box(p, grid, s, b, i, unsafe=False, status=cells.status) for i, b in enumerate(cand.initial)]
+    sep_unsafe = [
+        check_box(p, grid, s, b, i, unsafe=True, status=cells.status)
+        for i, b in enumerate(cand.unsafe)
+    ]
+    sep_init = [
+        check_box(p, grid, s, b, i, unsafe=False, status=cells.status)
+        for i, b in enumerate(cand.initial)
+    ]
     t = mark("separation", t)
 
     hidden_res = None
@@ -270,9 +286,13 @@ def check_candidate(
         hidden_res = check_hidden(p, grid, s, cells.index[not_outside])
         t = mark("hidden", t)
 
-    predicate = _assemble(cand, candidate_bytes, p, grid, s, pre, cells, sep_unsafe, sep_init, hidden_res)
+    predicate = _assemble(
+        cand, candidate_bytes, p, grid, s, pre, cells, sep_unsafe, sep_init, hidden_res
+    )
     wall = time.perf_counter() - t0
-    predicate = predicate.model_copy(update={"timings": cm.Timings(wall_seconds=round(wall, 3), stages=stages)})
+    predicate = predicate.model_copy(
+        update={"timings": cm.Timings(wall_seconds=round(wall, 3), stages=stages)}
+    )
     statement = {
         "_type": cm.STATEMENT_TYPE,
         "subject": [{"name": cand.name, "digest": {"sha256": sha256_hex(candidate_bytes)}}],
@@ -295,7 +315,11 @@ def _assemble(
     hidden_res,  # type: ignore[no-untyped-def]
 ) -> cm.Predicate:
     status = cells.status
-    b_status = status[np.searchsorted(cells.index, cells.b_index)] if cells.b_index.size else np.empty(0, np.uint8)
+    b_status = (
+        status[np.searchsorted(cells.index, cells.b_index)]
+        if cells.b_index.size
+        else np.empty(0, np.uint8)
+    )
     n = {k: int((status == k).sum()) for k in range(5)}
     boundary = n[CERTIFIED] + n[UNDECIDED] + n[VIOLATION]
     cz = int(((b_status == CERTIFIED) & cells.zero).sum())
@@ -311,13 +335,21 @@ def _assemble(
         proven_zero=int(cells.zero.sum()),
         searched=cells.searched,
     )
-    eps = compute_epsilon(b_status, cells.zero, cells.orient, cells.area_total, cells.area_leak, grid.n_dims)
+    eps = compute_epsilon(
+        b_status, cells.zero, cells.orient, cells.area_total, cells.area_leak, grid.n_dims
+    )
     epsilon = cm.Epsilon(
         cells=eps.cells,
         numerator=eps.numerator,
         denominator=eps.denominator,
         per_class=[
-            cm.ClassEpsilon(axis=c.axis, dim=p.dims[c.axis], uncertified=c.uncertified, denominator=c.denominator, epsilon=c.epsilon)
+            cm.ClassEpsilon(
+                axis=c.axis,
+                dim=p.dims[c.axis],
+                uncertified=c.uncertified,
+                denominator=c.denominator,
+                epsilon=c.epsilon,
+            )
             for c in eps.per_class
         ],
         verdict_value=eps.verdict_value,
@@ -327,7 +359,12 @@ def _assemble(
 
     unc = (b_status == UNDECIDED) | (b_status == VIOLATION)
     regions = leaking_regions(
-        cells.b_index[unc], grid.shape, cells.leak_lo[unc], cells.leak_hi[unc], cells.lie_lo[unc], b_status[unc] == VIOLATION
+        cells.b_index[unc],
+        grid.shape,
+        cells.leak_lo[unc],
+        cells.leak_hi[unc],
+        cells.lie_lo[unc],
+        b_status[unc] == VIOLATION,
     )
     witnesses = _witness_records(p, cells)
     by_cell = {w.cell: w for w in witnesses}
@@ -346,7 +383,14 @@ def _assemble(
 
     # separation and samples
     def box_check(r) -> cm.BoxCheck:  # type: ignore[no-untyped-def]
-        return cm.BoxCheck(index=r.index, cells=r.cells, proved=r.proved, failed_cells=r.failed_cells, worst_bound=_f(r.worst), worst_bound_hex=_hex(r.worst))
+        return cm.BoxCheck(
+            index=r.index,
+            cells=r.cells,
+            proved=r.proved,
+            failed_cells=r.failed_cells,
+            worst_bound=_f(r.worst),
+            worst_bound_hex=_hex(r.worst),
+        )
 
     samples = cand.samples
     safe_pts = _points(samples.safe_holdout, p.dims)
@@ -356,8 +400,12 @@ def _assemble(
         proved=all(r.proved for r in sep_unsafe + sep_init),
         unsafe=[box_check(r) for r in sep_unsafe],
         initial=[box_check(r) for r in sep_init],
-        safe_holdout_inside=cm.SampleStats(count=int(safe_pts.shape[0]), share=sample_share(p, safe_pts, inside=True)),
-        unsafe_samples_outside=cm.SampleStats(count=int(unsafe_pts.shape[0]), share=sample_share(p, unsafe_pts, inside=False)),
+        safe_holdout_inside=cm.SampleStats(
+            count=int(safe_pts.shape[0]), share=sample_share(p, safe_pts, inside=True)
+        ),
+        unsafe_samples_outside=cm.SampleStats(
+            count=int(unsafe_pts.shape[0]), share=sample_share(p, unsafe_pts, inside=False)
+        ),
         volume_share_lower=n[INSIDE] / total,
         volume_share_upper=(n[INSIDE] + boundary) / total,
         volume_share_estimate=(n[INSIDE] + 0.5 * boundary) / total,
@@ -385,15 +433,25 @@ def _assemble(
     preconditions = cm.Preconditions(
         passed=True,
         barrier_c1=True,
-        side_conditions=[cm.SideCondition(description=r.condition.describe(), proved=r.proved, boxes=r.boxes_used) for r in pre.side_conditions],
-        notes=["barrier activations are C¹ (schema)", "unsafe and initial boxes are non-empty and inside the domain (schema)"],
+        side_conditions=[
+            cm.SideCondition(
+                description=r.condition.describe(), proved=r.proved, boxes=r.boxes_used
+            )
+            for r in pre.side_conditions
+        ],
+        notes=[
+            "barrier activations are C¹ (schema)",
+            "unsafe and initial boxes are non-empty and inside the domain (schema)",
+        ],
     )
 
     failures = []
     if not separation.proved:
         failures.append("separation not proved")
     if not enclosure.proved:
-        failures.append(f"enclosure failed on {enclosure.failed} cells touching the domain boundary")
+        failures.append(
+            f"enclosure failed on {enclosure.failed} cells touching the domain boundary"
+        )
     if cc is not None and not cc.passed:
         failures.append("the symbolic cross-check of the embedded equations failed")
     verdict = decide(
@@ -429,7 +487,15 @@ def _assemble(
 
     zero_cells = cells.b_index[cells.zero]
     zero_pairs = cells.zero_pair[cells.zero]
-    pick = np.unique(np.linspace(0, zero_cells.size - 1, min(MAX_ZERO_SAMPLE, zero_cells.size)).astype(np.int64)) if zero_cells.size else np.empty(0, np.int64)
+    pick = (
+        np.unique(
+            np.linspace(0, zero_cells.size - 1, min(MAX_ZERO_SAMPLE, zero_cells.size)).astype(
+                np.int64
+            )
+        )
+        if zero_cells.size
+        else np.empty(0, np.int64)
+    )
     decisions = _decisions(status)
     digests = cm.Digests(
         decisions_sha256=decisions.sha256,
@@ -439,8 +505,15 @@ def _assemble(
     env = environment()
     return cm.Predicate(
         issued_at=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        candidate=cm.CandidateRef(name=cand.name, sha256=sha256_hex(data), schema_version=cand.schema_version),
-        checker=cm.CheckerInfo(version=env["abfcert"], dependencies=dependency_versions(), environment=env, fingerprint=fingerprint(env)),
+        candidate=cm.CandidateRef(
+            name=cand.name, sha256=sha256_hex(data), schema_version=cand.schema_version
+        ),
+        checker=cm.CheckerInfo(
+            version=env["abfcert"],
+            dependencies=dependency_versions(),
+            environment=env,
+            fingerprint=fingerprint(env),
+        ),
         settings=cm.SettingsRecord(
             mode=s.mode,
             depth=s.depth,
@@ -489,7 +562,9 @@ def _assemble(
         claim=claim,
         candidate_claims=claims,
         decisions=decisions,
-        zero_points_sample=[cm.ZeroPoint(cell=int(zero_cells[i]), pair=int(zero_pairs[i])) for i in pick],
+        zero_points_sample=[
+            cm.ZeroPoint(cell=int(zero_cells[i]), pair=int(zero_pairs[i])) for i in pick
+        ],
         digests=digests,
         timings=cm.Timings(wall_seconds=0.0, stages={}),
     )
@@ -507,7 +582,16 @@ def _points(ps, dims: tuple[str, ...]) -> F64:  # type: ignore[no-untyped-def]
 
 def _hidden_record(cand: Candidate, p: Problem, res) -> tuple[cm.Hidden, list[str]]:  # type: ignore[no-untyped-def]
     if not p.hidden:
-        return cm.Hidden(applies=False, proved=None, dims=[], box=None, faces_checked=0, failed=0, recorded_outside_share=None, assumption=None), []
+        return cm.Hidden(
+            applies=False,
+            proved=None,
+            dims=[],
+            box=None,
+            faces_checked=0,
+            failed=0,
+            recorded_outside_share=None,
+            assumption=None,
+        ), []
     assert cand.hidden is not None
     fs = cand.samples.full_states
     share = None
@@ -521,7 +605,16 @@ def _hidden_record(cand: Candidate, p: Problem, res) -> tuple[cm.Hidden, list[st
         unproved.append(assumption)
     box = cm.Box(lo=list(cand.hidden.lo), hi=list(cand.hidden.hi))
     return (
-        cm.Hidden(applies=True, proved=res.proved, dims=list(cand.hidden.dims), box=box, faces_checked=res.faces_checked, failed=res.failed, recorded_outside_share=share, assumption=assumption),
+        cm.Hidden(
+            applies=True,
+            proved=res.proved,
+            dims=list(cand.hidden.dims),
+            box=box,
+            faces_checked=res.faces_checked,
+            failed=res.failed,
+            recorded_outside_share=share,
+            assumption=assumption,
+        ),
         unproved,
     )
 
@@ -530,12 +623,30 @@ def _compare_claims(cand: Candidate, eps: float | None, klass: str) -> list[cm.C
     out = []
     c = cand.claims
     if c.epsilon is not None:
-        out.append(cm.ClaimComparison(name="epsilon", claimed=c.epsilon, derived=eps, agrees=None if eps is None else abs(c.epsilon - eps) <= 1e-9 + 1e-6 * abs(eps)))
+        out.append(
+            cm.ClaimComparison(
+                name="epsilon",
+                claimed=c.epsilon,
+                derived=eps,
+                agrees=None if eps is None else abs(c.epsilon - eps) <= 1e-9 + 1e-6 * abs(eps),
+            )
+        )
     if c.certified_percent is not None:
         d = None if eps is None else 100.0 * (1.0 - eps)
-        out.append(cm.ClaimComparison(name="certified_percent", claimed=c.certified_percent, derived=d, agrees=None if d is None else abs(c.certified_percent - d) <= 1e-6))
+        out.append(
+            cm.ClaimComparison(
+                name="certified_percent",
+                claimed=c.certified_percent,
+                derived=d,
+                agrees=None if d is None else abs(c.certified_percent - d) <= 1e-6,
+            )
+        )
     if c.verdict is not None:
-        out.append(cm.ClaimComparison(name="verdict", claimed=c.verdict, derived=klass, agrees=c.verdict == klass))
+        out.append(
+            cm.ClaimComparison(
+                name="verdict", claimed=c.verdict, derived=klass, agrees=c.verdict == klass
+            )
+        )
     return out
 
 
@@ -543,7 +654,9 @@ def uncertified_points(result: CheckResult) -> F64:
     """Counterexample states for the learner: the centre of every uncertified cell's leak hull
     and every witness point (over the domain dimensions)."""
     c = result.cells
-    b_status = c.status[np.searchsorted(c.index, c.b_index)] if c.b_index.size else np.empty(0, np.uint8)
+    b_status = (
+        c.status[np.searchsorted(c.index, c.b_index)] if c.b_index.size else np.empty(0, np.uint8)
+    )
     unc = (b_status == UNDECIDED) | (b_status == VIOLATION)
     centres = 0.5 * c.leak_lo[unc] + 0.5 * c.leak_hi[unc]
     if c.witnesses is not None and c.witnesses.proved.size:

@@ -25,18 +25,27 @@ import numpy as np
 
 from abfcert.attest import write_atomic
 from abfcert.check.bounds import leaf_bounds, value_bounds
-from abfcert.check.cells import CERTIFIED, INSIDE, OUTSIDE, UNDECIDED, ChunkResult, proven_zeros, _area, _orientation
+from abfcert.check.cells import (
+    CERTIFIED,
+    INSIDE,
+    OUTSIDE,
+    UNDECIDED,
+    ChunkResult,
+    _area,
+    _orientation,
+    proven_zeros,
+)
 from abfcert.check.grid import Grid
+from abfcert.check.preconditions import check_preconditions
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.run import CheckResult, _assemble
-from abfcert.check.preconditions import check_preconditions
 from abfcert.check.separation import check_box
 from abfcert.check.settings import Settings
 from abfcert.errors import InputError
 from abfcert.interval.affine import dot_lower
 from abfcert.interval.rounding import F64
-from abfcert.schema import load_candidate, parse_json, sha256_hex, validate
 from abfcert.schema import certificate as cm
+from abfcert.schema import load_candidate, parse_json, sha256_hex, validate
 from abfcert.schema.transitions import QuerySet, TransitionSet
 
 
@@ -107,7 +116,9 @@ def _queries(p: Problem, grid: Grid, s: Settings) -> tuple[np.ndarray, F64, F64,
 def emit_queries(candidate_bytes: bytes, path: Path) -> int:
     cand = load_candidate(candidate_bytes)
     if cand.mode.sampled is None:
-        raise InputError("the sampled mode needs its constants (mode.sampled)", field="candidate.mode.sampled")
+        raise InputError(
+            "the sampled mode needs its constants (mode.sampled)", field="candidate.mode.sampled"
+        )
     p = compile_candidate(cand)
     grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
     _, q_states, q_w, _ = _queries(p, grid, Settings(mode="sampled"))
@@ -124,25 +135,40 @@ def emit_queries(candidate_bytes: bytes, path: Path) -> int:
     return int(q_states.shape[0])
 
 
-def check_sampled(candidate_bytes: bytes, transitions_bytes: bytes, settings: Settings) -> CheckResult:
+def check_sampled(
+    candidate_bytes: bytes, transitions_bytes: bytes, settings: Settings
+) -> CheckResult:
     """Estimate the certificate from recorded transitions (evidence ``estimated``)."""
     t0 = time.perf_counter()
     s = replace(settings, mode="sampled")
     cand = load_candidate(candidate_bytes)
     sc = cand.mode.sampled
     if sc is None:
-        raise InputError("the sampled mode needs its constants (mode.sampled)", field="candidate.mode.sampled")
-    ts = validate(TransitionSet, parse_json(transitions_bytes, what="transitions"), what="transitions")
+        raise InputError(
+            "the sampled mode needs its constants (mode.sampled)", field="candidate.mode.sampled"
+        )
+    ts = validate(
+        TransitionSet, parse_json(transitions_bytes, what="transitions"), what="transitions"
+    )
     p = compile_candidate(cand)
     if list(ts.states) != list(p.states):
-        raise InputError(f"transition states {ts.states} differ from the system's {list(p.states)}", field="transitions.states")
+        raise InputError(
+            f"transition states {ts.states} differ from the system's {list(p.states)}",
+            field="transitions.states",
+        )
     if abs(ts.dt - sc.dt) > 1e-12 * sc.dt:
-        raise InputError(f"transitions use dt = {ts.dt}, the candidate's sampled mode {sc.dt}", field="transitions.dt")
+        raise InputError(
+            f"transitions use dt = {ts.dt}, the candidate's sampled mode {sc.dt}",
+            field="transitions.dt",
+        )
     if ts.query is None:
-        raise InputError("transitions must answer the queries (give `query` indices; see --emit-queries)", field="transitions.query")
+        raise InputError(
+            "transitions must answer the queries (give `query` indices; see --emit-queries)",
+            field="transitions.query",
+        )
     grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
     pre = check_preconditions(p)
-    cells, q_states, q_w, per_cell = _queries(p, grid, s)
+    cells, q_states, _, _ = _queries(p, grid, s)
     n_q = q_states.shape[0]
     verts = _vertices(p)
     n_v = verts.shape[0]
@@ -156,7 +182,9 @@ def check_sampled(candidate_bytes: bytes, transitions_bytes: bytes, settings: Se
     nx = np.array(ts.next_state, dtype=np.float64).reshape(-1, len(p.states))
     qi = np.array(ts.query, dtype=np.int64)
     if qi.size and (qi.min() < 0 or qi.max() >= n_q):
-        raise InputError("transitions.query indices out of range of the queries", field="transitions.query")
+        raise InputError(
+            "transitions.query indices out of range of the queries", field="transitions.query"
+        )
     first = np.unique(qi, return_index=True)[1]
     qi, st, nx = qi[first], st[first], nx[first]
     scale = np.ones(len(p.states))
@@ -183,7 +211,11 @@ def check_sampled(candidate_bytes: bytes, transitions_bytes: bytes, settings: Se
         jac[:, :, :, i] = (f_hat[:, i + 1] - centre_f) / step[:, :, None]
     spread = np.einsum("cvji,ci->cvj", np.abs(jac), r)
     rs = r.sum(axis=1)
-    bloat = sc.accel_bound * sc.dt + 0.5 * sc.second_order_bound * rs**2 + 0.5 * sc.second_order_bound * sc.jacobian_step * rs
+    bloat = (
+        sc.accel_bound * sc.dt
+        + 0.5 * sc.second_order_bound * rs**2
+        + 0.5 * sc.second_order_bound * sc.jacobian_step * rs
+    )
     f_lo = np.nanmin(centre_f - spread - bloat[:, None, None], axis=1)[:, fd]
     f_hi = np.nanmax(centre_f + spread + bloat[:, None, None], axis=1)[:, fd]
 
@@ -192,7 +224,7 @@ def check_sampled(candidate_bytes: bytes, transitions_bytes: bytes, settings: Se
     ok = have & np.isfinite(lie) & (lie > s.tau)
 
     # the per-cell arrays in the interval mode's layout
-    status, all_lo, all_hi, b_lo, b_hi = _boundary_cells(p, grid)
+    status, _, _, b_lo, b_hi = _boundary_cells(p, grid)
     status[cells] = np.where(ok, CERTIFIED, UNDECIDED)
     zero, pair = proven_zeros(p, lo, hi)
     dom_w = p.domain_hi - p.domain_lo
@@ -215,8 +247,12 @@ def check_sampled(candidate_bytes: bytes, transitions_bytes: bytes, settings: Se
         leak_hi=np.where(ok[:, None], np.nan, hi),
     )
     _ = n_dims
-    sep_unsafe = [check_box(p, grid, s, b, i, unsafe=True, status=status) for i, b in enumerate(cand.unsafe)]
-    sep_init = [check_box(p, grid, s, b, i, unsafe=False, status=status) for i, b in enumerate(cand.initial)]
+    sep_unsafe = [
+        check_box(p, grid, s, b, i, unsafe=True, status=status) for i, b in enumerate(cand.unsafe)
+    ]
+    sep_init = [
+        check_box(p, grid, s, b, i, unsafe=False, status=status) for i, b in enumerate(cand.initial)
+    ]
     from abfcert.check.cells import _enclosure
 
     enc_failed, enc_worst = _enclosure(p, grid, s, result_cells.index, status)
@@ -226,23 +262,38 @@ def check_sampled(candidate_bytes: bytes, transitions_bytes: bytes, settings: Se
         from abfcert.check.hidden import HiddenResult
 
         hidden_res = HiddenResult(False, 0, 0)  # the sampled mode cannot prove invariance
-    pred = _assemble(cand, candidate_bytes, p, grid, s, pre, result_cells, sep_unsafe, sep_init, hidden_res)
+    pred = _assemble(
+        cand, candidate_bytes, p, grid, s, pre, result_cells, sep_unsafe, sep_init, hidden_res
+    )
 
     # constants against the data
-    acc = np.abs(np.einsum("cvji,cvi->cvj", np.nan_to_num(jac[:, :, fd, :]), np.nan_to_num(centre_f[:, :, fd]))).max(initial=0.0)
+    acc = np.abs(
+        np.einsum(
+            "cvji,cvi->cvj", np.nan_to_num(jac[:, :, fd, :]), np.nan_to_num(centre_f[:, :, fd])
+        )
+    ).max(initial=0.0)
     checks = [
-        cm.ClaimComparison(name="accel_bound L vs max |J f| in the data", claimed=sc.accel_bound, derived=float(acc), agrees=bool(acc <= sc.accel_bound)),
+        cm.ClaimComparison(
+            name="accel_bound L vs max |J f| in the data",
+            claimed=sc.accel_bound,
+            derived=float(acc),
+            agrees=bool(acc <= sc.accel_bound),
+        ),
     ]
     sampled = cm.Sampled(
         transitions_sha256=sha256_hex(transitions_bytes),
         constants={k: float(v) for k, v in sc.model_dump().items()},
         queried_cells=int(cells.size),
         cells_without_data=int((~have).sum()),
-        max_distance=float(np.nanmax(np.where(np.isfinite(dist), dist, np.nan))) if np.isfinite(dist).any() else None,
+        max_distance=float(np.nanmax(np.where(np.isfinite(dist), dist, np.nan)))
+        if np.isfinite(dist).any()
+        else None,
         constant_checks=checks,
     )
     wall = time.perf_counter() - t0
-    pred = pred.model_copy(update={"sampled": sampled, "timings": cm.Timings(wall_seconds=round(wall, 3), stages={})})
+    pred = pred.model_copy(
+        update={"sampled": sampled, "timings": cm.Timings(wall_seconds=round(wall, 3), stages={})}
+    )
     statement = {
         "_type": cm.STATEMENT_TYPE,
         "subject": [{"name": cand.name, "digest": {"sha256": sha256_hex(candidate_bytes)}}],

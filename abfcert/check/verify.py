@@ -43,12 +43,17 @@ class VerifyReport:
         self.findings.append(Finding(name, passed, detail))
 
 
-def open_certificate(envelope: bytes, trusted: list[Ed25519PublicKey] | None) -> tuple[attest.Verified, cm.Predicate]:
+def open_certificate(
+    envelope: bytes, trusted: list[Ed25519PublicKey] | None
+) -> tuple[attest.Verified, cm.Predicate]:
     """Signature first (over the exact bytes), then the schema."""
     v = attest.verify(envelope, trusted)
     st = v.statement
     if st.get("predicateType") != cm.PREDICATE_TYPE:
-        raise VerificationError(f"predicateType is {st.get('predicateType')!r}, expected {cm.PREDICATE_TYPE}", field="schema")
+        raise VerificationError(
+            f"predicateType is {st.get('predicateType')!r}, expected {cm.PREDICATE_TYPE}",
+            field="schema",
+        )
     pred = st.get("predicate")
     if isinstance(pred, dict) and pred.get("schema_version") != cm.CERTIFICATE_VERSION:
         raise InputError(
@@ -69,15 +74,36 @@ def arithmetic(pred: cm.Predicate) -> list[Finding]:
     out: list[Finding] = []
     c = pred.counts
     total = pred.grid.total
-    out.append(Finding("counts: cells", c.outside + c.inside + c.boundary == total, f"{c.outside} + {c.inside} + {c.boundary} vs {total}"))
-    out.append(Finding("counts: boundary", c.certified + c.uncertified == c.boundary, f"{c.certified} + {c.uncertified} vs {c.boundary}"))
-    out.append(Finding("counts: uncertified", c.undecided + c.violation == c.uncertified, f"{c.undecided} + {c.violation} vs {c.uncertified}"))
+    out.append(
+        Finding(
+            "counts: cells",
+            c.outside + c.inside + c.boundary == total,
+            f"{c.outside} + {c.inside} + {c.boundary} vs {total}",
+        )
+    )
+    out.append(
+        Finding(
+            "counts: boundary",
+            c.certified + c.uncertified == c.boundary,
+            f"{c.certified} + {c.uncertified} vs {c.boundary}",
+        )
+    )
+    out.append(
+        Finding(
+            "counts: uncertified",
+            c.undecided + c.violation == c.uncertified,
+            f"{c.undecided} + {c.violation} vs {c.uncertified}",
+        )
+    )
     e = pred.epsilon
     ok_num = e.numerator == c.uncertified and e.denominator == c.uncertified + c.certified_with_zero
     out.append(Finding("epsilon: terms", ok_num, f"{e.numerator}/{e.denominator}"))
     eps = e.numerator / e.denominator if e.denominator else None
     out.append(Finding("epsilon: value", eps == e.cells, f"{e.cells} vs {eps}"))
-    cls_ok = sum(k.uncertified for k in e.per_class) == e.numerator and sum(k.denominator for k in e.per_class) == e.denominator
+    cls_ok = (
+        sum(k.uncertified for k in e.per_class) == e.numerator
+        and sum(k.denominator for k in e.per_class) == e.denominator
+    )
     vals = [k.epsilon for k in e.per_class if k.epsilon is not None]
     vmax = max(vals) if vals else eps
     out.append(Finding("epsilon: classes", cls_ok and vmax == e.verdict_value, f"max class {vmax}"))
@@ -93,10 +119,14 @@ def arithmetic(pred: cm.Predicate) -> list[Finding]:
             and counted == [c.outside, c.inside, c.certified, c.undecided, c.violation]
         )
         out.append(Finding("decisions", dec_ok, "per-cell codes match the counts and digest"))
-    except Exception as exc:  # noqa: BLE001 - any decoding failure is a failed check
+    except Exception as exc:
         out.append(Finding("decisions", False, f"cannot decode: {exc}"))
     v = pred.verdict
-    failing = (not pred.separation.proved) or (not pred.enclosure.proved) or (pred.cross_check.performed and pred.cross_check.passed is False)
+    failing = (
+        (not pred.separation.proved)
+        or (not pred.enclosure.proved)
+        or (pred.cross_check.performed and pred.cross_check.passed is False)
+    )
     if failing or v.epsilon is None:
         expected = "rejected"
     elif v.epsilon == 0:
@@ -105,9 +135,17 @@ def arithmetic(pred: cm.Predicate) -> list[Finding]:
         expected = "almost-barrier"
     else:
         expected = "rejected"
-    out.append(Finding("verdict", v.klass == expected and v.epsilon == e.verdict_value, f"{v.evidence} {v.klass} (expected class {expected})"))
+    out.append(
+        Finding(
+            "verdict",
+            v.klass == expected and v.epsilon == e.verdict_value,
+            f"{v.evidence} {v.klass} (expected class {expected})",
+        )
+    )
     if pred.settings.mode == "sampled":
-        out.append(Finding("evidence", v.evidence == "estimated", "sampled mode must be 'estimated'"))
+        out.append(
+            Finding("evidence", v.evidence == "estimated", "sampled mode must be 'estimated'")
+        )
     return out
 
 
@@ -157,12 +195,26 @@ def recheck(pred: cm.Predicate, candidate_bytes: bytes, *, workers: int = 1) -> 
         clo, chi = grid.boxes(cells)
         within = (clo <= blo).all(1) & (bhi <= chi).all(1)
         ok = good & within & (status[cells] == UNDECIDED)
-        out.append(Finding("recheck: witnesses", bool(ok.all()), f"{int(ok.sum())} of {len(ws)} re-proved in their cells"))
+        out.append(
+            Finding(
+                "recheck: witnesses",
+                bool(ok.all()),
+                f"{int(ok.sum())} of {len(ws)} re-proved in their cells",
+            )
+        )
         status[cells[ok]] = VIOLATION
     import hashlib
 
     dig = hashlib.sha256(status.astype(np.uint8).tobytes()).hexdigest()
-    out.append(Finding("recheck: decisions", dig == pred.digests.decisions_sha256, "per-cell decisions identical" if dig == pred.digests.decisions_sha256 else "per-cell decisions differ"))
+    out.append(
+        Finding(
+            "recheck: decisions",
+            dig == pred.digests.decisions_sha256,
+            "per-cell decisions identical"
+            if dig == pred.digests.decisions_sha256
+            else "per-cell decisions differ",
+        )
+    )
     n_unc = int(((status == UNDECIDED) | (status == VIOLATION)).sum())
     rp = res.predicate
     out.append(
@@ -180,18 +232,44 @@ def recheck(pred: cm.Predicate, candidate_bytes: bytes, *, workers: int = 1) -> 
         lo, hi = grid.boxes(cells)
         neg = np.array([z.pair // 64 for z in zs])
         pos = np.array([z.pair % 64 for z in zs])
-        xn = np.stack([probe_point(lo[i : i + 1], hi[i : i + 1], int(neg[i]))[0] for i in range(len(zs))])
-        xp = np.stack([probe_point(lo[i : i + 1], hi[i : i + 1], int(pos[i]))[0] for i in range(len(zs))])
+        xn = np.stack(
+            [probe_point(lo[i : i + 1], hi[i : i + 1], int(neg[i]))[0] for i in range(len(zs))]
+        )
+        xp = np.stack(
+            [probe_point(lo[i : i + 1], hi[i : i + 1], int(pos[i]))[0] for i in range(len(zs))]
+        )
         _, vn_hi = point_value_bounds(p, xn)
         vp_lo, _ = point_value_bounds(p, xp)
         zok = (vn_hi < 0) & (vp_lo > 0)
-        out.append(Finding("recheck: zero points", bool(zok.all()), f"{int(zok.sum())} of {len(zs)} re-proved"))
+        out.append(
+            Finding(
+                "recheck: zero points", bool(zok.all()), f"{int(zok.sum())} of {len(zs)} re-proved"
+            )
+        )
     same_env = fingerprint(environment()) == pred.checker.fingerprint
     if same_env:
-        out.append(Finding("recheck: hex bounds", rp.digests.bounds_sha256 == pred.digests.bounds_sha256, "bounds bit-identical (same environment)"))
+        out.append(
+            Finding(
+                "recheck: hex bounds",
+                rp.digests.bounds_sha256 == pred.digests.bounds_sha256,
+                "bounds bit-identical (same environment)",
+            )
+        )
     else:
-        out.append(Finding("recheck: hex bounds", True, "skipped: another environment (decisions compared instead)"))
-    out.append(Finding("recheck: verdict", (rp.verdict.evidence, rp.verdict.klass) == (pred.verdict.evidence, pred.verdict.klass), f"{rp.verdict.evidence} {rp.verdict.klass}"))
+        out.append(
+            Finding(
+                "recheck: hex bounds",
+                True,
+                "skipped: another environment (decisions compared instead)",
+            )
+        )
+    out.append(
+        Finding(
+            "recheck: verdict",
+            (rp.verdict.evidence, rp.verdict.klass) == (pred.verdict.evidence, pred.verdict.klass),
+            f"{rp.verdict.evidence} {rp.verdict.klass}",
+        )
+    )
     return out
 
 
@@ -218,10 +296,18 @@ def verify_certificate(
     digest = None
     if isinstance(subj, list) and subj and isinstance(subj[0], dict):
         digest = subj[0].get("digest", {}).get("sha256")
-    rep.add("subject", digest == pred.candidate.sha256, "statement subject digest equals the predicate's candidate digest")
+    rep.add(
+        "subject",
+        digest == pred.candidate.sha256,
+        "statement subject digest equals the predicate's candidate digest",
+    )
     if candidate is not None:
         h = sha256_hex(candidate)
-        rep.add("candidate hash", h == pred.candidate.sha256, f"sha256 {h[:16]}… {'matches' if h == pred.candidate.sha256 else 'differs from'} the certificate")
+        rep.add(
+            "candidate hash",
+            h == pred.candidate.sha256,
+            f"sha256 {h[:16]}… {'matches' if h == pred.candidate.sha256 else 'differs from'} the certificate",
+        )
     for f in arithmetic(pred):
         rep.findings.append(f)
     if do_recheck:

@@ -78,7 +78,7 @@ def lie_upper_fixed(p: Problem, lo: F64, hi: F64, fixed: F64, *, tight: bool = T
 
 
 def _corner_points(lo: F64, hi: F64) -> F64:
-    n, d = lo.shape
+    d = lo.shape[1]
     k = 1 << d
     bits = (np.arange(k)[:, None] >> np.arange(d)[None, :]) & 1
     corners = np.where(bits[None] == 1, hi[:, None, :], lo[:, None, :])
@@ -160,7 +160,7 @@ def _descend(p: Problem, x: F64, fixed: F64, lo: F64, hi: F64) -> F64:
 
 def search(p: Problem, lo: F64, hi: F64, *, depth: int, tight: bool = True) -> Witnesses:
     """Search every leaf (rows of lo/hi) for a proven violation."""
-    n, d = lo.shape
+    n = lo.shape[0]
     x, has_root = _locate_roots(p, lo, hi)
     cands = _candidate_fixed(p, n)
     phis = np.stack([lie_points(p, x, c) for c in cands], axis=1)

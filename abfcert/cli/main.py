@@ -32,7 +32,11 @@ out = Console(highlight=False, soft_wrap=True)
 
 _LAZY = {
     "torcs": ("abfcert.torcs.cli", "torcs", "TORCS simulator setup and tools (the torcs extra)"),
-    "train": ("abfcert.learn.cli", "train", "Train policies and barrier candidates (the learn extra)"),
+    "train": (
+        "abfcert.learn.cli",
+        "train",
+        "Train policies and barrier candidates (the learn extra)",
+    ),
 }
 
 
@@ -52,7 +56,9 @@ class _Group(click.Group):
             except ImportError as exc:
                 msg = f"`abfcert {name}` needs an extra: {exc}"
 
-                @click.command(name=name, help=help_text, context_settings={"ignore_unknown_options": True})
+                @click.command(
+                    name=name, help=help_text, context_settings={"ignore_unknown_options": True}
+                )
                 @click.argument("args", nargs=-1, type=click.UNPROCESSED)
                 def missing(args: tuple[str, ...]) -> None:
                     raise InputError(msg)
@@ -71,7 +77,7 @@ class _Group(click.Group):
             sys.exit(130)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException, SystemExit):
             raise
-        except Exception as exc:  # noqa: BLE001 - never a traceback for users
+        except Exception as exc:
             if os.environ.get("ABFCERT_DEBUG"):
                 raise
             msg = " ".join(f"{type(exc).__name__}: {exc}".split())
@@ -93,57 +99,165 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     own = attest.default_key_dir() / "abfcert-ed25519.key"
     if own.is_file():
         return attest.load_private_key(own), f"your key {own}"
-    return attest.load_private_key(attest.example_private_key_path()), "the public EXAMPLE key (integrity only, not authority)"
+    return attest.load_private_key(
+        attest.example_private_key_path()
+    ), "the public EXAMPLE key (integrity only, not authority)"
 
 
 @cli.command(epilog=EXIT_HELP)
 @click.argument("candidate", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", type=click.Path(dir_okay=False), help="certificate path [default: <candidate>.certificate.json]")
-@click.option("--key", type=click.Path(dir_okay=False), help="Ed25519 private key (PEM) [default: yours from `abfcert keygen`, else the example key]")
-@click.option("--depth", type=click.IntRange(0, 8), default=None, help="bisection refinement depth [default: 2]")
-@click.option("--workers", type=click.IntRange(1, 256), default=None, help="worker processes [default: all cores]")
-@click.option("--epsilon-max", type=click.FloatRange(0, 1), default=None, help="largest ε for almost-barrier [default: 0.01]")
-@click.option("--require", nargs=2, type=(click.Choice(["proved", "conditional", "estimated"]), click.Choice(["barrier", "almost-barrier", "rejected"])), default=None, help="weakest acceptable verdict [default: proved almost-barrier]")
-@click.option("--mode", type=click.Choice(["interval", "sampled"]), default=None, help="interval (sound) or sampled (the paper's estimate)")
-@click.option("--tau", type=click.FloatRange(0, None), default=None, help="certification margin τ ≥ 0 [default: 1e-9]")
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False),
+    help="certificate path [default: <candidate>.certificate.json]",
+)
+@click.option(
+    "--key",
+    type=click.Path(dir_okay=False),
+    help="Ed25519 private key (PEM) [default: yours from `abfcert keygen`, else the example key]",
+)
+@click.option(
+    "--depth",
+    type=click.IntRange(0, 8),
+    default=None,
+    help="bisection refinement depth [default: 2]",
+)
+@click.option(
+    "--workers",
+    type=click.IntRange(1, 256),
+    default=None,
+    help="worker processes [default: all cores]",
+)
+@click.option(
+    "--epsilon-max",
+    type=click.FloatRange(0, 1),
+    default=None,
+    help="largest ε for almost-barrier [default: 0.01]",
+)
+@click.option(
+    "--require",
+    nargs=2,
+    type=(
+        click.Choice(["proved", "conditional", "estimated"]),
+        click.Choice(["barrier", "almost-barrier", "rejected"]),
+    ),
+    default=None,
+    help="weakest acceptable verdict [default: proved almost-barrier]",
+)
+@click.option(
+    "--mode",
+    type=click.Choice(["interval", "sampled"]),
+    default=None,
+    help="interval (sound) or sampled (the paper's estimate)",
+)
+@click.option(
+    "--tau",
+    type=click.FloatRange(0, None),
+    default=None,
+    help="certification margin τ ≥ 0 [default: 1e-9]",
+)
 @click.option("--chunk-size", type=click.IntRange(1, 1_000_000), default=4096, show_default=True)
-@click.option("--transitions", type=click.Path(dir_okay=False), help="sampled mode: transitions answering --emit-queries")
-@click.option("--emit-queries", type=click.Path(dir_okay=False), help="sampled mode: write the states needing transitions, then stop")
-@click.option("--report", "report_path", type=click.Path(dir_okay=False), help="also write the HTML safety report")
+@click.option(
+    "--transitions",
+    type=click.Path(dir_okay=False),
+    help="sampled mode: transitions answering --emit-queries",
+)
+@click.option(
+    "--emit-queries",
+    type=click.Path(dir_okay=False),
+    help="sampled mode: write the states needing transitions, then stop",
+)
+@click.option(
+    "--report",
+    "report_path",
+    type=click.Path(dir_okay=False),
+    help="also write the HTML safety report",
+)
 @click.option("--quiet", is_flag=True, help="no progress bar")
-def check(candidate: str, output: str | None, key: str | None, depth: int | None, workers: int | None, epsilon_max: float | None, require: tuple[str, str] | None, mode: str | None, tau: float | None, chunk_size: int, transitions: str | None, emit_queries: str | None, report_path: str | None, quiet: bool) -> None:
+def check(
+    candidate: str,
+    output: str | None,
+    key: str | None,
+    depth: int | None,
+    workers: int | None,
+    epsilon_max: float | None,
+    require: tuple[str, str] | None,
+    mode: str | None,
+    tau: float | None,
+    chunk_size: int,
+    transitions: str | None,
+    emit_queries: str | None,
+    report_path: str | None,
+    quiet: bool,
+) -> None:
     """Certify CANDIDATE and write a signed certificate."""
     from abfcert.api import build_settings, check_bytes, sign_and_write
     from abfcert.cli.summary import print_summary
     from abfcert.schema import read_bytes
 
     data = read_bytes(candidate, what="candidate")
-    settings = build_settings(depth=depth, workers=workers, epsilon_max=epsilon_max, require=require, mode=mode, tau=tau, chunk_size=chunk_size)
+    settings = build_settings(
+        depth=depth,
+        workers=workers,
+        epsilon_max=epsilon_max,
+        require=require,
+        mode=mode,
+        tau=tau,
+        chunk_size=chunk_size,
+    )
     out_path = Path(output) if output else Path(candidate).with_suffix(".certificate.json")
     if emit_queries:
         from abfcert.check.sampled import emit_queries as emit
 
         n = emit(data, Path(emit_queries))
-        err.print(f"wrote {n:,} queries to {emit_queries}; answer them with a driver, then run check --transitions")
+        err.print(
+            f"wrote {n:,} queries to {emit_queries}; answer them with a driver, then run check --transitions"
+        )
         return
     private_key, key_desc = _load_private_key(key)
-    result = check_bytes(data, settings, transitions=Path(transitions) if transitions else None, show_progress=not quiet, console=err)
+    result = check_bytes(
+        data,
+        settings,
+        transitions=Path(transitions) if transitions else None,
+        show_progress=not quiet,
+        console=err,
+    )
     envelope = sign_and_write(result.statement, private_key, out_path)
     if report_path:
         from abfcert.api import write_report
 
         write_report(envelope, data, Path(report_path))
-    print_summary(result.predicate, out, signature=f"certificate: {out_path} (signed with {key_desc})" + (f"; report: {report_path}" if report_path else ""))
+    print_summary(
+        result.predicate,
+        out,
+        signature=f"certificate: {out_path} (signed with {key_desc})"
+        + (f"; report: {report_path}" if report_path else ""),
+    )
     sys.exit(0 if result.predicate.verdict.meets_requirement else 1)
 
 
 @cli.command(epilog=EXIT_HELP)
 @click.argument("certificate", type=click.Path(dir_okay=False))
-@click.option("--candidate", type=click.Path(dir_okay=False), help="the candidate file, to check its hash (needed for --recheck)")
-@click.option("--pubkey", type=click.Path(dir_okay=False), help="trusted public key (PEM) [default: the example key]")
-@click.option("--recheck", is_flag=True, help="re-run the check and compare decisions, ε, witnesses and zero points")
+@click.option(
+    "--candidate",
+    type=click.Path(dir_okay=False),
+    help="the candidate file, to check its hash (needed for --recheck)",
+)
+@click.option(
+    "--pubkey",
+    type=click.Path(dir_okay=False),
+    help="trusted public key (PEM) [default: the example key]",
+)
+@click.option(
+    "--recheck",
+    is_flag=True,
+    help="re-run the check and compare decisions, ε, witnesses and zero points",
+)
 @click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True)
-def verify(certificate: str, candidate: str | None, pubkey: str | None, recheck: bool, workers: int) -> None:
+def verify(
+    certificate: str, candidate: str | None, pubkey: str | None, recheck: bool, workers: int
+) -> None:
     """Audit a certificate: signature, schema, candidate hash, arithmetic [, re-check]."""
     from abfcert import attest
     from abfcert.check.verify import verify_certificate
@@ -159,7 +273,9 @@ def verify(certificate: str, candidate: str | None, pubkey: str | None, recheck:
         mark = "[green]ok[/green]  " if f.passed else "[red]FAIL[/red]"
         out.print(f"{mark} {f.name}: {f.detail}")
     if rep.example_key:
-        out.print("[yellow]note:[/yellow] signed with the deliberately public EXAMPLE key: this proves integrity, not authority")
+        out.print(
+            "[yellow]note:[/yellow] signed with the deliberately public EXAMPLE key: this proves integrity, not authority"
+        )
     elif rep.keyid and not rep.key_trusted:
         out.print("[yellow]note:[/yellow] the signing key is not trusted")
     if rep.ok:
@@ -183,12 +299,20 @@ def show(certificate: str, pubkey: str | None) -> None:
     env = read_bytes(certificate, what="certificate")
     key = attest.load_public_key(pubkey) if pubkey else None
     v, pred = open_certificate(env, [key] if key else None)
-    sig = f"signature valid, key {v.keyid[:16]}…" + (" (the public EXAMPLE key: integrity, not authority)" if v.is_example_key else "")
+    sig = f"signature valid, key {v.keyid[:16]}…" + (
+        " (the public EXAMPLE key: integrity, not authority)" if v.is_example_key else ""
+    )
     print_summary(pred, out, signature=sig)
 
 
 @cli.command()
-@click.option("--out", "directory", type=click.Path(file_okay=False), default=None, help="directory [default: your config dir]")
+@click.option(
+    "--out",
+    "directory",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="directory [default: your config dir]",
+)
 @click.option("--name", default="abfcert-ed25519", show_default=True)
 @click.option("--force", is_flag=True, help="overwrite an existing key pair")
 def keygen(directory: str | None, name: str, force: bool) -> None:
@@ -203,7 +327,9 @@ def keygen(directory: str | None, name: str, force: bool) -> None:
 
 @cli.command()
 @click.argument("certificate", type=click.Path(dir_okay=False))
-@click.option("--candidate", type=click.Path(dir_okay=False), help="the candidate (for barrier plots)")
+@click.option(
+    "--candidate", type=click.Path(dir_okay=False), help="the candidate (for barrier plots)"
+)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
 def report(certificate: str, candidate: str | None, output: str) -> None:
     """Render the self-contained HTML safety report of a certificate."""
@@ -243,7 +369,9 @@ def schema_generate(check_only: bool, directory: str | None) -> None:
 
     changed = write_schemas(Path(directory) if directory else None, check_only=check_only)
     if check_only and changed:
-        raise InputError(f"schema files are out of date: {', '.join(changed)} (run `abfcert schema generate`)")
+        raise InputError(
+            f"schema files are out of date: {', '.join(changed)} (run `abfcert schema generate`)"
+        )
     out.print("schemas up to date" if not changed else f"wrote {', '.join(changed)}")
 
 

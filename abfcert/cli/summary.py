@@ -12,43 +12,93 @@ def _pct(x: float | None) -> str:
     return "n/a" if x is None else f"{100 * x:.3f} %"
 
 
+def _cross(pred: cm.Predicate) -> str:
+    cc = pred.cross_check
+    if not cc.performed:
+        return f"not performed ({cc.reason})"
+    return "passed" if cc.passed else "FAILED"
+
+
 def print_summary(pred: cm.Predicate, console: Console, *, signature: str | None = None) -> None:
     c, e, v = pred.counts, pred.epsilon, pred.verdict
-    console.print(f"[bold]{pred.candidate.name}[/bold]  (candidate sha256 {pred.candidate.sha256[:16]}…)")
+    console.print(
+        f"[bold]{pred.candidate.name}[/bold]  (candidate sha256 {pred.candidate.sha256[:16]}…)"
+    )
     g = pred.grid
     console.print(
         f"grid {' × '.join(map(str, g.cells))} = {g.total:,} cells over ({', '.join(g.dims)}); "
         f"mode {pred.settings.mode}, depth {pred.settings.depth}, τ = {pred.settings.tau:g}"
     )
     t = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
-    for col in ("outside", "inside", "boundary", "certified", "with zero", "undecided", "violation"):
+    for col in (
+        "outside",
+        "inside",
+        "boundary",
+        "certified",
+        "with zero",
+        "undecided",
+        "violation",
+    ):
         t.add_column(col, justify="right")
-    t.add_row(*(f"{x:,}" for x in (c.outside, c.inside, c.boundary, c.certified, c.certified_with_zero, c.undecided, c.violation)))
+    t.add_row(
+        *(
+            f"{x:,}"
+            for x in (
+                c.outside,
+                c.inside,
+                c.boundary,
+                c.certified,
+                c.certified_with_zero,
+                c.undecided,
+                c.violation,
+            )
+        )
+    )
     console.print(t)
-    per = ", ".join(f"{k.dim}: {_pct(k.epsilon)} ({k.uncertified}/{k.denominator})" for k in e.per_class)
-    console.print(f"ε_cells = {_pct(e.cells)} ({e.numerator:,}/{e.denominator:,}); per orientation class: {per}")
+    per = ", ".join(
+        f"{k.dim}: {_pct(k.epsilon)} ({k.uncertified}/{k.denominator})" for k in e.per_class
+    )
+    console.print(
+        f"ε_cells = {_pct(e.cells)} ({e.numerator:,}/{e.denominator:,}); per orientation class: {per}"
+    )
     console.print(f"ε_area ≈ {_pct(e.area_estimate)} [dim](an estimate)[/dim]")
     sep = pred.separation
     console.print(
         f"separation {'proved' if sep.proved else 'NOT proved'}; enclosure {'proved' if pred.enclosure.proved else 'FAILED'}; "
-        f"cross-check {('passed' if pred.cross_check.passed else 'FAILED') if pred.cross_check.performed else 'not performed (' + pred.cross_check.reason + ')'}"
+        f"cross-check {_cross(pred)}"
     )
     if sep.safe_holdout_inside.share is not None:
-        console.print(f"held-out safe states inside {{B ≥ 0}}: {_pct(sep.safe_holdout_inside.share)} of {sep.safe_holdout_inside.count:,}")
+        console.print(
+            f"held-out safe states inside {{B ≥ 0}}: {_pct(sep.safe_holdout_inside.share)} of {sep.safe_holdout_inside.count:,}"
+        )
     if pred.hidden.applies:
-        console.print(f"hidden states {', '.join(pred.hidden.dims)}: invariance {'proved' if pred.hidden.proved else 'NOT proved'}")
+        console.print(
+            f"hidden states {', '.join(pred.hidden.dims)}: invariance {'proved' if pred.hidden.proved else 'NOT proved'}"
+        )
     if pred.leaking_regions:
-        lt = Table(title=f"largest leaking regions ({pred.regions_total} in all)", box=None, header_style="bold")
+        lt = Table(
+            title=f"largest leaking regions ({pred.regions_total} in all)",
+            box=None,
+            header_style="bold",
+        )
         for col in ("#", "cells", "share", "worst L_f B", "proven", "box"):
             lt.add_column(col)
         for r in pred.leaking_regions[:5]:
             box = ", ".join(f"[{a:.3g}, {b:.3g}]" for a, b in zip(r.box.lo, r.box.hi, strict=True))
-            lt.add_row(str(r.id), f"{r.cells:,}", _pct(r.share_of_boundary), "n/a" if r.worst_lie_lower is None else f"{r.worst_lie_lower:.3g}", "yes" if r.proven else "undecided", box)
+            lt.add_row(
+                str(r.id),
+                f"{r.cells:,}",
+                _pct(r.share_of_boundary),
+                "n/a" if r.worst_lie_lower is None else f"{r.worst_lie_lower:.3g}",
+                "yes" if r.proven else "undecided",
+                box,
+            )
         console.print(lt)
     color = {"barrier": "green", "almost-barrier": "yellow", "rejected": "red"}[v.klass]
     eps = "n/a" if v.epsilon is None else f"{100 * v.epsilon:.3f} %"
     console.print(
-        f"verdict: [bold {color}]{v.evidence} {v.klass}[/bold {color}]  (ε = {eps}, ε_max = {v.epsilon_max:g} from {v.epsilon_max_source}; "
+        f"verdict: [bold {color}]{v.evidence} {v.klass}[/bold {color}]  "
+        f"(ε = {eps}, ε_max = {v.epsilon_max:g} from {v.epsilon_max_source}; "
         f"required {' '.join(v.require)}: {'met' if v.meets_requirement else 'NOT met'})"
     )
     for r in v.reasons:

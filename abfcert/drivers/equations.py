@@ -25,18 +25,30 @@ def answer(candidate_bytes: bytes, queries_bytes: bytes, *, substeps: int = 10) 
     cand = load_candidate(candidate_bytes)
     qs = validate(QuerySet, parse_json(queries_bytes, what="queries"), what="queries")
     if qs.candidate_sha256 != sha256_hex(candidate_bytes):
-        raise InputError("the queries were written for another candidate (sha256 differs)", field="queries.candidate_sha256")
+        raise InputError(
+            "the queries were written for another candidate (sha256 differs)",
+            field="queries.candidate_sha256",
+        )
     p = compile_candidate(cand)
     x = np.array(qs.points, dtype=np.float64).reshape(-1, len(p.states))
     dist_names = [w.name for w in cand.system.disturbances]
     if qs.disturbances != dist_names:
-        raise InputError(f"query disturbances {qs.disturbances} differ from {dist_names}", field="queries.disturbances")
-    w = np.array(qs.disturbance_values, dtype=np.float64) if qs.disturbance_values is not None else np.empty((x.shape[0], 0))
+        raise InputError(
+            f"query disturbances {qs.disturbances} differ from {dist_names}",
+            field="queries.disturbances",
+        )
+    w = (
+        np.array(qs.disturbance_values, dtype=np.float64)
+        if qs.disturbance_values is not None
+        else np.empty((x.shape[0], 0))
+    )
     var = np.empty((x.shape[0], len(p.variables)))
     var[:, : len(p.states)] = x
     for j, c in enumerate(p.disturbance_columns):
         var[:, c] = w[:, j]
-    sig_cols = [i for i in range(len(p.variables)) if i >= len(p.states) and i not in p.disturbance_columns]
+    sig_cols = [
+        i for i in range(len(p.variables)) if i >= len(p.states) and i not in p.disturbance_columns
+    ]
     var[:, sig_cols] = 0.5 * p.var_lo[sig_cols] + 0.5 * p.var_hi[sig_cols]
     u = np.clip(p.policy.points(var), p.control_lo, p.control_hi)
 
@@ -66,6 +78,10 @@ def answer(candidate_bytes: bytes, queries_bytes: bytes, *, substeps: int = 10) 
 def answer_file(candidate: Path, queries: Path, out: Path, *, substeps: int = 10) -> int:
     from abfcert.schema import read_bytes
 
-    ts = answer(read_bytes(candidate, what="candidate"), read_bytes(queries, what="queries"), substeps=substeps)
+    ts = answer(
+        read_bytes(candidate, what="candidate"),
+        read_bytes(queries, what="queries"),
+        substeps=substeps,
+    )
     write_atomic(out, json.dumps(ts.model_dump(mode="json")).encode())
     return len(ts.state)

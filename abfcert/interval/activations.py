@@ -152,7 +152,9 @@ def _tanh_box(z: Interval) -> Triple:
     th = np.minimum(np.tanh(z.hi) + _E, 1.0)
     big = np.maximum(-tl, th)
     small = np.maximum(np.maximum(tl, -th), 0.0)
-    d1 = Interval(np.maximum(1.0 - big * big - _PAD_D1, 0.0), np.minimum(1.0 - small * small + _PAD_D1, 1.0))
+    d1 = Interval(
+        np.maximum(1.0 - big * big - _PAD_D1, 0.0), np.minimum(1.0 - small * small + _PAD_D1, 1.0)
+    )
     ql, qh = small * small, big * big
 
     def p(q: F64) -> F64:
@@ -294,7 +296,9 @@ ACTIVATIONS: dict[str, Activation] = {
         "tanh", ev.tanh, tanh_d1, tanh_d2, tanh_d3, np.tanh, _tanh_centre, _tanh_box
     ),
     "sigmoid": Activation("sigmoid", ev.sigmoid, sigmoid_d1, sigmoid_d2, sigmoid_d3, _np_sigmoid),
-    "softplus": Activation("softplus", ev.softplus, ev.sigmoid, sigmoid_d1, sigmoid_d2, _np_softplus),
+    "softplus": Activation(
+        "softplus", ev.softplus, ev.sigmoid, sigmoid_d1, sigmoid_d2, _np_softplus
+    ),
     "identity": Activation("identity", lambda z: z, _one, _zero, _zero, lambda x: x),
     "square": Activation("square", _square_value, _square_d1, _const2, _zero, np.square),
     "relu": Activation("relu", ev.relu, _relu_d1, None, None, lambda x: np.maximum(x, 0.0)),

@@ -110,9 +110,7 @@ def dot_lower(a_lo: F64, a_hi: F64, b_lo: F64, b_hi: F64) -> F64:
     (Taking the minimum over "corner sums" instead would be wrong: the coordinates vary
     independently, so the minimum of the sum is the sum of the minima.) Each product is stepped
     down past its rounding; the float sum is then lowered by ``γ_n Σ|pᵢ| + FLOOR``."""
-    p = np.minimum(
-        np.minimum(a_lo * b_lo, a_lo * b_hi), np.minimum(a_hi * b_lo, a_hi * b_hi)
-    )
+    p = np.minimum(np.minimum(a_lo * b_lo, a_lo * b_hi), np.minimum(a_hi * b_lo, a_hi * b_hi))
     p = down(p)
     n = p.shape[-1]
     s = p.sum(axis=-1)

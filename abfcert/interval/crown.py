@@ -198,7 +198,9 @@ def _backward(
             + FLOOR
         )
         w = coef_relaxed.shape[2]
-        err += up(np.einsum("nkj,nj->nk", np.abs(coef_relaxed), v) * gamma(w + 6) * (1 + gamma(w + 6)))
+        err += up(
+            np.einsum("nkj,nj->nk", np.abs(coef_relaxed), v) * gamma(w + 6) * (1 + gamma(w + 6))
+        )
         coef = coef_relaxed @ layer.weight
     err += up(np.abs(const) * gamma(2 * target + 4) + FLOOR)  # the additions into const
     lin = linear_lower(np.moveaxis(coef, 2, 0), lo, hi)
@@ -218,10 +220,11 @@ def output_bounds(model: CrownModel, lo: F64, hi: F64) -> tuple[F64, F64]:
             w, bias = layer.weight, layer.bias
             a = np.concatenate([w, -w])
             c = np.concatenate([bias, -bias])
-            if t == 2:  # the precomputed folded constants for ±z_2
-                low = _folded_first_layer(model, None, c, bounds[0], lo, hi)
-            else:
-                low = _backward(model, t, a, c, bounds, lo, hi)
+            low = (  # t == 2: the precomputed folded constants for ±z_2
+                _folded_first_layer(model, None, c, bounds[0], lo, hi)
+                if t == 2
+                else _backward(model, t, a, c, bounds, lo, hi)
+            )
             k = w.shape[0]
             z_lo = np.maximum(z_lo, low[:, :k])
             z_hi = np.minimum(z_hi, -low[:, k:])

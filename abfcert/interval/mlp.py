@@ -59,7 +59,11 @@ class Network:
 
     @property
     def one_hidden_scalar(self) -> bool:
-        return len(self.layers) == 2 and self.n_out == 1 and self.layers[1].activation.name == "identity"
+        return (
+            len(self.layers) == 2
+            and self.n_out == 1
+            and self.layers[1].activation.name == "identity"
+        )
 
 
 def build_network(layers: Sequence[tuple[F64, F64, str]]) -> Network:
@@ -129,9 +133,7 @@ def jacobian_bounds(net: Network, lo: F64, hi: F64) -> tuple[F64, F64]:
     return jacobian_from_preactivations(net, pre)
 
 
-def jacobian_from_preactivations(
-    net: Network, pre: Sequence[tuple[F64, F64]]
-) -> tuple[F64, F64]:
+def jacobian_from_preactivations(net: Network, pre: Sequence[tuple[F64, F64]]) -> tuple[F64, F64]:
     n_rows = pre[0][0].shape[0]
     if net.grad_layer is not None:
         d = net.layers[0].activation.d1(Interval(*pre[0]))

@@ -76,9 +76,9 @@ def gradient_bounds(model: TaylorModel, lo: F64, hi: F64) -> tuple[F64, F64]:
 
 def _gradient_and_centre(
     model: TaylorModel, lo: F64, hi: F64
-) -> tuple[F64, F64, tuple[F64, F64, F64, F64]]:
+) -> tuple[F64, F64, tuple[F64, F64, F64]]:
     net = model.net
-    l1, l2 = net.layers
+    l1 = net.layers[0]
     act = l1.activation
     assert act.d2 is not None and act.d3 is not None and net.grad_layer is not None
     c, r = _centre_and_radius(lo, hi)
@@ -103,14 +103,12 @@ def _gradient_and_centre(
     bad = ~(np.isfinite(g_lo) & np.isfinite(g_hi))
     g_lo = np.where(bad, -np.inf, g_lo)
     g_hi = np.where(bad, np.inf, g_hi)
-    return g_lo, g_hi, (c, r, hc.lo, hc.hi)
+    return g_lo, g_hi, (r, hc.lo, hc.hi)
 
 
-def value_and_gradient_bounds(
-    model: TaylorModel, lo: F64, hi: F64
-) -> tuple[F64, F64, F64, F64]:
+def value_and_gradient_bounds(model: TaylorModel, lo: F64, hi: F64) -> tuple[F64, F64, F64, F64]:
     """Mean-value bounds of B (shape (N,)) and Taylor-1 bounds of ∇B (shape (N, n))."""
-    g_lo, g_hi, (c, r, hc_lo, hc_hi) = _gradient_and_centre(model, lo, hi)
+    g_lo, g_hi, (r, hc_lo, hc_hi) = _gradient_and_centre(model, lo, hi)
     bc_lo, bc_hi = affine_bounds(model.net.layers[1].affine, hc_lo, hc_hi)
     g_mag = np.maximum(np.abs(g_lo), np.abs(g_hi))
     spread = up((g_mag * r).sum(axis=1) * (1.0 + gamma(model.n_in + 2)) + FLOOR)
@@ -121,20 +119,45 @@ def value_and_gradient_bounds(
     return v_lo, v_hi, g_lo, g_hi
 
 
+_TANH_E = 2.0**-44 + 2.0**-900  # library tanh error bound (see rounding.TRANSCENDENTAL_REL)
+_PAD_CENTRE = _TANH_E + 2.0**-50
+_PAD_D1 = 2.01 * _TANH_E + 2.0**-51
+
+
 def value_bounds_mean_value(model: TaylorModel, lo: F64, hi: F64) -> tuple[F64, F64]:
-    """The cheaper mean-value form ``B(c) ± Σ_k mag(G_k) r_k`` with the *IBP* gradient
-    enclosure ``G = Σ_j M_j σ′(Z_j)`` over the box (no Hessian, no remainder). Sound for the
-    same reason as :func:`value_and_gradient_bounds`; looser, and about half the cost."""
+    """The cheap mean-value form ``B(c) ± Σ_k mag(G_k) r_k`` with the *IBP* gradient
+    enclosure ``G = Σ_j M_j σ′(Z_j)`` over the box (no Hessian, no remainder), for tanh
+    networks (other activations fall back to the Taylor form).
+
+    With ``z(c) ∈ [zm ± hw]`` and ``z(x) − z(c) = W1 (x − c)``, ``|·| ≤ ρ = |W1| r``:
+    ``tanh z(c) ∈ tanh(zm) ± (hw + E)`` (1-Lipschitz, library error E), and since tanh′ is
+    even and decreasing in |z|, ``σ′(z(x)) ∈ [1 − tanh(a⁺)², 1 − tanh(a⁻)²]`` with
+    ``a^± = |zm| ± (hw + ρ)`` rounded outward (a⁻ clamped at 0), padded for E and rounding."""
     net = model.net
     l1, l2 = net.layers
     assert net.grad_layer is not None
+    if l1.activation.name != "tanh":
+        v_lo, v_hi, _, _ = value_and_gradient_bounds(model, lo, hi)
+        return v_lo, v_hi
     c, r = _centre_and_radius(lo, hi)
-    zc = Interval(*affine_bounds(l1.affine, c, c))
-    z_box = Interval(*affine_bounds(l1.affine, lo, hi))
-    hc, _, _ = l1.activation.centre(zc)
-    _, d1, _ = l1.activation.box(z_box)
-    g_lo, g_hi = affine_bounds(net.grad_layer, d1.lo, d1.hi)
-    bc_lo, bc_hi = affine_bounds(l2.affine, hc.lo, hc.hi)
+    zc_lo, zc_hi = affine_bounds(l1.affine, c, c)
+    rho = _upper_abs_matvec(r, model.abs_w1_t)
+    zm = 0.5 * zc_lo + 0.5 * zc_hi
+    hw = np.maximum(zm - zc_lo, zc_hi - zm) * (1.0 + 2.0**-50)
+    t = np.tanh(zm)
+    pad = hw + _PAD_CENTRE
+    h_lo = np.maximum(t - pad, -1.0)
+    h_hi = np.minimum(t + pad, 1.0)
+    bc_lo, bc_hi = affine_bounds(l2.affine, h_lo, h_hi)
+    w = (hw + rho) * (1.0 + 2.0**-50)
+    a = np.abs(zm)
+    a_lo = np.maximum(down(a - w), 0.0)
+    a_hi = up(a + w)
+    t_far = np.tanh(a_hi)
+    t_near = np.tanh(a_lo)
+    d_lo = np.maximum(1.0 - t_far * t_far - _PAD_D1, 0.0)
+    d_hi = np.minimum(1.0 - t_near * t_near + _PAD_D1, 1.0)
+    g_lo, g_hi = affine_bounds(net.grad_layer, d_lo, d_hi)
     g_mag = np.maximum(np.abs(g_lo), np.abs(g_hi))
     spread = up((g_mag * r).sum(axis=1) * (1.0 + gamma(model.n_in + 2)) + FLOOR)
     v_lo = down(bc_lo[:, 0] - spread)

@@ -51,15 +51,23 @@ class System(Strict):
 
     @model_validator(mode="after")
     def _names(self) -> System:
-        names = [*self.states, *(c.name for c in self.controls), *(d.name for d in self.disturbances)]
+        names = [
+            *self.states,
+            *(c.name for c in self.controls),
+            *(d.name for d in self.disturbances),
+        ]
         names += list(self.parameters)
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
-            raise ValueError(f"names must be distinct across states, controls, disturbances and parameters: {dup}")
+            raise ValueError(
+                f"names must be distinct across states, controls, disturbances and parameters: {dup}"
+            )
         if set(self.equations) != set(self.states):
             missing = sorted(set(self.states) - set(self.equations))
             extra = sorted(set(self.equations) - set(self.states))
-            raise ValueError(f"equations need exactly one entry per state (missing {missing}, extra {extra})")
+            raise ValueError(
+                f"equations need exactly one entry per state (missing {missing}, extra {extra})"
+            )
         return self
 
 
@@ -91,7 +99,9 @@ class Layer(Strict):
         if width > Limits.MAX_LAYER_WIDTH:
             raise ValueError(f"layer input width {width} exceeds {Limits.MAX_LAYER_WIDTH}")
         if len(self.bias) != len(self.weights):
-            raise ValueError(f"bias has {len(self.bias)} entries for {len(self.weights)} weight rows")
+            raise ValueError(
+                f"bias has {len(self.bias)} entries for {len(self.weights)} weight rows"
+            )
         for row in self.weights:
             for w in row:
                 if w != 0.0 and abs(w) < 1e-90:
@@ -195,7 +205,9 @@ class Barrier(Strict):
 class Grid(Strict):
     """Base grid: ``cells[i]`` equal cells along the domain's i-th dimension."""
 
-    cells: list[Annotated[int, Field(ge=1, le=10_000_000)]] = Field(min_length=1, max_length=Limits.MAX_DIMS)
+    cells: list[Annotated[int, Field(ge=1, le=10_000_000)]] = Field(
+        min_length=1, max_length=Limits.MAX_DIMS
+    )
 
     @property
     def total(self) -> int:

@@ -35,7 +35,9 @@ class CheckerInfo(Strict):
     version: str
     dependencies: dict[str, str]
     environment: dict[str, str]
-    fingerprint: str = Field(description="sha256 of the environment: hex bounds compare only when equal")
+    fingerprint: str = Field(
+        description="sha256 of the environment: hex bounds compare only when equal"
+    )
 
 
 class SettingsRecord(Strict):
@@ -86,12 +88,16 @@ class ClassEpsilon(Strict):
 
 
 class Epsilon(Strict):
-    cells: float | None = Field(description="uncertified / (uncertified + certified with a proven zero)")
+    cells: float | None = Field(
+        description="uncertified / (uncertified + certified with a proven zero)"
+    )
     numerator: int
     denominator: int
     per_class: list[ClassEpsilon]
     verdict_value: float | None = Field(description="the largest class value (used by the verdict)")
-    area_estimate: float | None = Field(description="ESTIMATE: leaking share of the zero set's area")
+    area_estimate: float | None = Field(
+        description="ESTIMATE: leaking share of the zero set's area"
+    )
     area_note: str
 
 
@@ -242,7 +248,9 @@ class Decisions(Strict):
 class Digests(Strict):
     decisions_sha256: str
     boundary_sha256: str = Field(description="per boundary cell: index, zero pair, status")
-    bounds_sha256: str = Field(description="float64 bytes of the boundary bounds; same fingerprint only")
+    bounds_sha256: str = Field(
+        description="float64 bytes of the boundary bounds; same fingerprint only"
+    )
 
 
 class ZeroPoint(Strict):
@@ -300,5 +308,5 @@ class Subject(Strict):
 class Statement(Strict):
     type_: Literal["https://in-toto.io/Statement/v1"] = Field(alias="_type", default=STATEMENT_TYPE)
     subject: list[Subject]
-    predicateType: Literal["https://abfcert.dev/certificate/v1"] = PREDICATE_TYPE  # noqa: N815
+    predicateType: Literal["https://abfcert.dev/certificate/v1"] = PREDICATE_TYPE
     predicate: Predicate

@@ -26,7 +26,11 @@ def default_directory() -> Path:
 
 def render(model: type[BaseModel], name: str) -> str:
     schema = model.model_json_schema(by_alias=True, mode="validation")
-    schema = {"$schema": "https://json-schema.org/draft/2020-12/schema", "$id": f"https://abfcert.dev/schemas/{name}", **schema}
+    schema = {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": f"https://abfcert.dev/schemas/{name}",
+        **schema,
+    }
     return json.dumps(schema, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
 
 

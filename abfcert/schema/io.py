@@ -57,7 +57,9 @@ def parse_json(data: bytes, *, what: str = "file") -> Any:
     except RecursionError:
         raise InputError(f"{what} is nested too deeply") from None
     except json.JSONDecodeError as exc:
-        raise InputError(f"{what} is not valid JSON ({exc.msg} at line {exc.lineno} column {exc.colno})") from None
+        raise InputError(
+            f"{what} is not valid JSON ({exc.msg} at line {exc.lineno} column {exc.colno})"
+        ) from None
 
 
 def _path(loc: tuple[int | str, ...]) -> str:

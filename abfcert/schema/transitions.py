@@ -25,8 +25,9 @@ class QuerySet(Strict):
     schema_version: Literal["abfcert/queries/v1"] = QUERIES_VERSION
     candidate_sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
     system: str = Field(max_length=200, description="model name or 'custom'")
-    states: list[Name] = Field(min_length=1, max_length=Limits.MAX_DIMS,
-                               description="full-state column order of `points`")
+    states: list[Name] = Field(
+        min_length=1, max_length=Limits.MAX_DIMS, description="full-state column order of `points`"
+    )
     disturbances: list[Name] = Field(
         default_factory=list,
         max_length=Limits.MAX_DIMS,
@@ -63,7 +64,9 @@ class TransitionSet(Strict):
 
     schema_version: Literal["abfcert/transitions/v1"] = TRANSITIONS_VERSION
     system: str = Field(max_length=200)
-    source: str = Field(max_length=500, description="who produced it, e.g. 'abfcert driver kinematic'")
+    source: str = Field(
+        max_length=500, description="who produced it, e.g. 'abfcert driver kinematic'"
+    )
     states: list[Name] = Field(min_length=1, max_length=Limits.MAX_DIMS)
     dt: FiniteFloat = Field(gt=0)
     state: list[list[FiniteFloat]] = Field(max_length=Limits.MAX_TRANSITIONS)

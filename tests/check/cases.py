@@ -54,7 +54,10 @@ def hidden_case(h_rate: str = "-h") -> dict[str, Any]:
         equations={"x": "-x + 0.1*h", "h": h_rate},
         states=["x", "h"],
         dims=["x"],
-        barrier={"inputs": [{"source": "x"}], "layers": [layer([[1.0]], [0.0], "square"), layer([[-1.0]], [1.0], "identity")]},
+        barrier={
+            "inputs": [{"source": "x"}],
+            "layers": [layer([[1.0]], [0.0], "square"), layer([[-1.0]], [1.0], "identity")],
+        },
         domain=([-2.0], [2.0]),
         cells=[63],
         unsafe=[{"dims": ["x"], "lo": [1.5], "hi": [2.0]}],
@@ -68,7 +71,10 @@ def open_safe_set() -> dict[str, Any]:
     return custom_candidate(
         equations={"x": "-x", "y": "-y"},
         states=["x", "y"],
-        barrier={"inputs": [{"source": "x"}, {"source": "y"}], "layers": [layer([[1.0, 0.0]], [0.0], "square"), layer([[-1.0]], [1.0], "identity")]},
+        barrier={
+            "inputs": [{"source": "x"}, {"source": "y"}],
+            "layers": [layer([[1.0, 0.0]], [0.0], "square"), layer([[-1.0]], [1.0], "identity")],
+        },
         domain=([-2.0, -2.0], [2.0, 2.0]),
         cells=[32, 32],
         unsafe=[{"dims": ["x"], "lo": [1.5], "hi": [2.0]}],
@@ -85,7 +91,10 @@ def controller_reads_hidden() -> dict[str, Any]:
         dims=["x"],
         controls=[{"name": "u", "lo": -10.0, "hi": 10.0}],
         laws={"u": "-x + 2*h"},
-        barrier={"inputs": [{"source": "x"}], "layers": [layer([[1.0]], [0.0], "square"), layer([[-1.0]], [1.0], "identity")]},
+        barrier={
+            "inputs": [{"source": "x"}],
+            "layers": [layer([[1.0]], [0.0], "square"), layer([[-1.0]], [1.0], "identity")],
+        },
         domain=([-2.0], [2.0]),
         cells=[63],
         unsafe=[{"dims": ["x"], "lo": [1.5], "hi": [2.0]}],
@@ -107,7 +116,10 @@ def kinematic_stanley(cells: tuple[int, int, int] = (24, 24, 8)) -> dict[str, An
         "system": {
             "model": "kinematic_bicycle",
             "states": list(m.states),
-            "controls": [{"name": "a", "lo": -3.0, "hi": 3.0}, {"name": "delta", "lo": -0.5, "hi": 0.5}],
+            "controls": [
+                {"name": "a", "lo": -3.0, "hi": 3.0},
+                {"name": "delta", "lo": -0.5, "hi": 0.5},
+            ],
             "disturbances": [{"name": "kappa", "lo": -0.01, "hi": 0.01}],
             "parameters": dict(m.parameters),
             "equations": dict(m.equations),
@@ -120,12 +132,24 @@ def kinematic_stanley(cells: tuple[int, int, int] = (24, 24, 8)) -> dict[str, An
         },
         "barrier": {
             "inputs": [{"source": "d_e"}, {"source": "theta_e"}, {"source": "v", "offset": 30.0}],
-            "layers": [layer(w1, [0.0, 0.0, 0.0], "square"), layer([[-1.0, -1.0, -1.0]], [1.0], "identity")],
+            "layers": [
+                layer(w1, [0.0, 0.0, 0.0], "square"),
+                layer([[-1.0, -1.0, -1.0]], [1.0], "identity"),
+            ],
         },
-        "domain": {"dims": ["d_e", "theta_e", "v"], "lo": [-3.0, -1.0, 24.0], "hi": [3.0, 1.0, 36.0]},
+        "domain": {
+            "dims": ["d_e", "theta_e", "v"],
+            "lo": [-3.0, -1.0, 24.0],
+            "hi": [3.0, 1.0, 36.0],
+        },
         "grid": {"cells": list(cells)},
-        "unsafe": [{"dims": ["d_e"], "lo": [2.5], "hi": [3.0]}, {"dims": ["d_e"], "lo": [-3.0], "hi": [-2.5]}],
-        "initial": [{"dims": ["d_e", "theta_e", "v"], "lo": [-0.5, -0.1, 29.0], "hi": [0.5, 0.1, 31.0]}],
+        "unsafe": [
+            {"dims": ["d_e"], "lo": [2.5], "hi": [3.0]},
+            {"dims": ["d_e"], "lo": [-3.0], "hi": [-2.5]},
+        ],
+        "initial": [
+            {"dims": ["d_e", "theta_e", "v"], "lo": [-0.5, -0.1, 29.0], "hi": [0.5, 0.1, 31.0]}
+        ],
     }
 
 

@@ -31,7 +31,9 @@ def root_points(res: CheckResult, n_segments: int, seed: int) -> np.ndarray:
     return 0.5 * (a + b)
 
 
-def roots_in_certified_cells_are_sound(res: CheckResult, *, seed: int, segments: int = 4000) -> bool:
+def roots_in_certified_cells_are_sound(
+    res: CheckResult, *, seed: int, segments: int = 4000
+) -> bool:
     """No root of B inside a certified cell has L_f B < 0 for any vertex of the variable box."""
     p = res.problem
     x = root_points(res, segments, seed)

@@ -15,7 +15,9 @@ from abfcert.check.settings import Settings
 
 
 def _payload(chunk: int, workers: int) -> bytes:
-    res = check_candidate(to_bytes(leaking_arc(2.0, 30)), Settings(chunk_size=chunk, workers=workers))
+    res = check_candidate(
+        to_bytes(leaking_arc(2.0, 30)), Settings(chunk_size=chunk, workers=workers)
+    )
     st = json.loads(json.dumps(res.statement))
     st["predicate"].pop("issued_at")
     st["predicate"].pop("timings")

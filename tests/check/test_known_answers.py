@@ -68,7 +68,10 @@ def test_d_kinematic_bicycle_with_stanley() -> None:
     res = run(kinematic_stanley())
     pred = res.predicate
     assert pred.cross_check.performed and pred.cross_check.passed
-    assert any("1 - d_e*kappa" in s.description or "kappa" in s.description for s in pred.preconditions.side_conditions)
+    assert any(
+        "1 - d_e*kappa" in s.description or "kappa" in s.description
+        for s in pred.preconditions.side_conditions
+    )
     assert all(s.proved for s in pred.preconditions.side_conditions)
     assert pred.counts.boundary > 0
     assert pred.separation.proved
@@ -99,7 +102,11 @@ def test_e_hidden_box_invariance_decides_the_evidence() -> None:
 
 def enclosure_ok() -> bool:
     pred = run(open_safe_set()).predicate
-    return (not pred.enclosure.proved) and pred.enclosure.failed > 0 and pred.verdict.klass == "rejected"
+    return (
+        (not pred.enclosure.proved)
+        and pred.enclosure.failed > 0
+        and pred.verdict.klass == "rejected"
+    )
 
 
 def test_f_open_safe_set_is_rejected_for_enclosure() -> None:

@@ -11,7 +11,6 @@ import abfcert.check.cells as cells
 from abfcert.interval.affine import dot_lower
 
 
-
 def _corner_sum(g_lo, g_hi, f_lo, f_hi):  # type: ignore[no-untyped-def]
     """The classic bug: pair lower with lower and upper with upper ("corner sums")."""
     return np.minimum((g_lo * f_lo).sum(axis=-1), (g_hi * f_hi).sum(axis=-1))
@@ -48,7 +47,9 @@ def test_dropped_hidden_dimension_is_caught(monkeypatch: pytest.MonkeyPatch) -> 
 
 def test_dropped_enclosure_check_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
     assert ka.enclosure_ok()
-    monkeypatch.setattr(cells, "_enclosure", lambda *a, **k: (np.empty(0, dtype=np.int64), np.empty(0)))
+    monkeypatch.setattr(
+        cells, "_enclosure", lambda *a, **k: (np.empty(0, dtype=np.int64), np.empty(0))
+    )
     assert not ka.enclosure_ok()
 
 

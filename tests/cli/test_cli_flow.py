@@ -29,10 +29,28 @@ def certified(tmp_path: Path, runner: CliRunner) -> tuple[Path, Path]:
 def test_check_exit_codes_and_summary(tmp_path: Path, runner: CliRunner) -> None:
     cand = tmp_path / "s.json"
     cand.write_bytes(to_bytes(stable()))
-    res = runner.invoke(cli, ["check", str(cand), "-o", str(tmp_path / "c.json"), "--workers", "1", "--quiet"])
+    res = runner.invoke(
+        cli, ["check", str(cand), "-o", str(tmp_path / "c.json"), "--workers", "1", "--quiet"]
+    )
     assert res.exit_code == 0, res.output
     assert "proved barrier" in res.output and "ε_cells" in res.output and "claim:" in res.output
-    res = runner.invoke(cli, ["check", str(cand), "-o", str(tmp_path / "c2.json"), "--workers", "1", "--quiet", "--require", "proved", "barrier", "--epsilon-max", "0.5"])
+    res = runner.invoke(
+        cli,
+        [
+            "check",
+            str(cand),
+            "-o",
+            str(tmp_path / "c2.json"),
+            "--workers",
+            "1",
+            "--quiet",
+            "--require",
+            "proved",
+            "barrier",
+            "--epsilon-max",
+            "0.5",
+        ],
+    )
     assert res.exit_code == 0 and "from --epsilon-max" in res.output
 
 
@@ -45,7 +63,13 @@ def test_verify_and_show(certified: tuple[Path, Path], runner: CliRunner) -> Non
     assert res.exit_code == 0 and "rejected" in res.output
 
 
-def _tamper_envelope(cert: Path, *, payload_byte: int | None = None, sig_byte: int | None = None, keyid: str | None = None) -> bytes:
+def _tamper_envelope(
+    cert: Path,
+    *,
+    payload_byte: int | None = None,
+    sig_byte: int | None = None,
+    keyid: str | None = None,
+) -> bytes:
     env = json.loads(cert.read_bytes())
     if payload_byte is not None:
         raw = bytearray(base64.b64decode(env["payload"]))
@@ -61,7 +85,9 @@ def _tamper_envelope(cert: Path, *, payload_byte: int | None = None, sig_byte: i
 
 
 @pytest.mark.parametrize("where", [0, 17, 1000, -1])
-def test_tampered_payload_fails(certified: tuple[Path, Path], runner: CliRunner, tmp_path: Path, where: int) -> None:
+def test_tampered_payload_fails(
+    certified: tuple[Path, Path], runner: CliRunner, tmp_path: Path, where: int
+) -> None:
     _, cert = certified
     bad = tmp_path / "bad.json"
     bad.write_bytes(_tamper_envelope(cert, payload_byte=where))
@@ -69,7 +95,9 @@ def test_tampered_payload_fails(certified: tuple[Path, Path], runner: CliRunner,
     assert res.exit_code == 1 and "signature" in res.output
 
 
-def test_tampered_signature_and_keyid_fail(certified: tuple[Path, Path], runner: CliRunner, tmp_path: Path) -> None:
+def test_tampered_signature_and_keyid_fail(
+    certified: tuple[Path, Path], runner: CliRunner, tmp_path: Path
+) -> None:
     _, cert = certified
     bad = tmp_path / "bad.json"
     bad.write_bytes(_tamper_envelope(cert, sig_byte=5))
@@ -80,7 +108,9 @@ def test_tampered_signature_and_keyid_fail(certified: tuple[Path, Path], runner:
     assert res.exit_code == 1 and "key" in res.output
 
 
-def test_another_candidate_fails_the_hash(certified: tuple[Path, Path], runner: CliRunner, tmp_path: Path) -> None:
+def test_another_candidate_fails_the_hash(
+    certified: tuple[Path, Path], runner: CliRunner, tmp_path: Path
+) -> None:
     _, cert = certified
     other = tmp_path / "other.json"
     other.write_bytes(to_bytes(stable()))
@@ -95,7 +125,12 @@ def test_signed_payload_of_another_type_is_refused(runner: CliRunner, tmp_path: 
     p.write_bytes(attest.sign(st, key))
     res = runner.invoke(cli, ["verify", str(p)])
     assert res.exit_code == 1 and "predicateType" in res.output
-    st2 = attest.make_statement("x", "a" * 64, "https://abfcert.dev/certificate/v1", {"schema_version": "abfcert/certificate/v0"})
+    st2 = attest.make_statement(
+        "x",
+        "a" * 64,
+        "https://abfcert.dev/certificate/v1",
+        {"schema_version": "abfcert/certificate/v0"},
+    )
     p.write_bytes(attest.sign(st2, key))
     res = runner.invoke(cli, ["verify", str(p)])
     assert res.exit_code == 2 and "schema_version" in res.output

@@ -38,23 +38,57 @@ CASES: list[tuple[str, Any, str]] = [
     ("malformed", b"{not json", "not valid JSON"),
     ("truncated", json.dumps(stable()).encode()[:200], "not valid JSON"),
     ("nan", _nan_weights(), "NaN"),
-    ("inf", json.dumps(stable()).replace('"hi": [2.0, 2.0]', '"hi": [Infinity, 2.0]').encode(), "Infinity"),
-    ("shape", _mutate(stable(), ["barrier", "layers", 0, "weights"], [[1.0, 0.0], [0.0]]), "barrier.layers[0]"),
-    ("import", _mutate(stable(), ["system", "equations", "x"], "__import__('os')"), "system.equations.x"),
-    ("attribute", _mutate(stable(), ["system", "equations", "x"], "x.__class__"), "system.equations.x"),
-    ("unknown-name", _mutate(stable(), ["system", "equations", "x"], "-x + zz"), "system.equations.x"),
+    (
+        "inf",
+        json.dumps(stable()).replace('"hi": [2.0, 2.0]', '"hi": [Infinity, 2.0]').encode(),
+        "Infinity",
+    ),
+    (
+        "shape",
+        _mutate(stable(), ["barrier", "layers", 0, "weights"], [[1.0, 0.0], [0.0]]),
+        "barrier.layers[0]",
+    ),
+    (
+        "import",
+        _mutate(stable(), ["system", "equations", "x"], "__import__('os')"),
+        "system.equations.x",
+    ),
+    (
+        "attribute",
+        _mutate(stable(), ["system", "equations", "x"], "x.__class__"),
+        "system.equations.x",
+    ),
+    (
+        "unknown-name",
+        _mutate(stable(), ["system", "equations", "x"], "-x + zz"),
+        "system.equations.x",
+    ),
     ("relu-barrier", _mutate(stable(), ["barrier", "layers", 0, "activation"], "relu"), "not C¹"),
-    ("unknown-activation", _mutate(stable(), ["barrier", "layers", 0, "activation"], "gelu"), "activation"),
+    (
+        "unknown-activation",
+        _mutate(stable(), ["barrier", "layers", 0, "activation"], "gelu"),
+        "activation",
+    ),
     ("giant-grid", _mutate(stable(), ["grid", "cells"], [1_000_000, 1_000_000]), "grid"),
-    ("unsafe-outside", _mutate(stable(), ["unsafe", 0, "hi"], [9.0]), "unsafe[0] must lie inside the domain"),
+    (
+        "unsafe-outside",
+        _mutate(stable(), ["unsafe", 0, "hi"], [9.0]),
+        "unsafe[0] must lie inside the domain",
+    ),
     ("empty-unsafe", _mutate(stable(), ["unsafe"], []), "unsafe"),
-    ("schema-version", _mutate(stable(), ["schema_version"], "abfcert/candidate/v9"), "schema_version"),
+    (
+        "schema-version",
+        _mutate(stable(), ["schema_version"], "abfcert/candidate/v9"),
+        "schema_version",
+    ),
     ("not-an-object", [1, 2, 3], "candidate"),
 ]
 
 
 @pytest.mark.parametrize(("name", "data", "needle"), CASES, ids=[c[0] for c in CASES])
-def test_bad_candidates_exit_2_with_one_line(runner: CliRunner, tmp_path: Path, name: str, data: Any, needle: str) -> None:
+def test_bad_candidates_exit_2_with_one_line(
+    runner: CliRunner, tmp_path: Path, name: str, data: Any, needle: str
+) -> None:
     cand = _write(tmp_path, data)
     out = tmp_path / "cert.json"
     res = runner.invoke(cli, ["check", str(cand), "-o", str(out), "--workers", "1", "--quiet"])
@@ -70,7 +104,18 @@ def test_bad_candidates_exit_2_with_one_line(runner: CliRunner, tmp_path: Path, 
 def test_singular_kinematic_model_is_refused(runner: CliRunner, tmp_path: Path) -> None:
     c = kinematic_stanley((8, 8, 4))
     c["system"]["disturbances"][0].update(lo=-0.4, hi=0.4)
-    res = runner.invoke(cli, ["check", str(_write(tmp_path, c)), "-o", str(tmp_path / "x.json"), "--workers", "1", "--quiet"])
+    res = runner.invoke(
+        cli,
+        [
+            "check",
+            str(_write(tmp_path, c)),
+            "-o",
+            str(tmp_path / "x.json"),
+            "--workers",
+            "1",
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 2
     assert "system.equations.theta_e" in res.output and "bounded away from 0" in res.output
 
@@ -83,7 +128,10 @@ def test_dynamic_model_with_vx_through_zero_is_refused(runner: CliRunner, tmp_pa
     c["system"] = {
         "model": "dynamic_bicycle",
         "states": list(m.states),
-        "controls": [{"name": "a", "lo": -3.0, "hi": 3.0}, {"name": "delta", "lo": -0.5, "hi": 0.5}],
+        "controls": [
+            {"name": "a", "lo": -3.0, "hi": 3.0},
+            {"name": "delta", "lo": -0.5, "hi": 0.5},
+        ],
         "disturbances": [{"name": "kappa", "lo": -0.01, "hi": 0.01}],
         "parameters": dict(m.parameters),
         "equations": dict(m.equations),
@@ -94,7 +142,18 @@ def test_dynamic_model_with_vx_through_zero_is_refused(runner: CliRunner, tmp_pa
     c["unsafe"] = [{"dims": ["d_e"], "lo": [1.5], "hi": [2.0]}]
     c["initial"] = [{"dims": ["d_e", "theta_e"], "lo": [-0.2, -0.2], "hi": [0.2, 0.2]}]
     c["hidden"] = {"dims": ["v_x", "v_y", "r"], "lo": [-1.0, -1.0, -1.0], "hi": [15.0, 1.0, 1.0]}
-    res = runner.invoke(cli, ["check", str(_write(tmp_path, c)), "-o", str(tmp_path / "x.json"), "--workers", "1", "--quiet"])
+    res = runner.invoke(
+        cli,
+        [
+            "check",
+            str(_write(tmp_path, c)),
+            "-o",
+            str(tmp_path / "x.json"),
+            "--workers",
+            "1",
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 2, res.output
     assert "bounded away from 0" in res.output and "system.equations" in res.output
 
@@ -105,7 +164,11 @@ def test_missing_file_is_bad_input(runner: CliRunner, tmp_path: Path) -> None:
 
 
 def test_bad_certificates_exit_2(runner: CliRunner, tmp_path: Path) -> None:
-    for data in (b"garbage", b'{"payload": 1}', json.dumps({"payload": "", "payloadType": "x", "signatures": []}).encode()):
+    for data in (
+        b"garbage",
+        b'{"payload": 1}',
+        json.dumps({"payload": "", "payloadType": "x", "signatures": []}).encode(),
+    ):
         p = _write(tmp_path, data, "cert.json")
         res = runner.invoke(cli, ["verify", str(p)])
         assert res.exit_code == 2, res.output
