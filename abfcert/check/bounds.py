@@ -65,10 +65,56 @@ class LeafBounds:
     lie_hi: F64
 
 
+PICARD_ITERATIONS = 8
+
+
+def held_state_boxes(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F64]:
+    """Sample-and-hold: an enclosure of the states up to ``dt`` *before* each state of the
+    boxes, for every held control in the actuator box U.
+
+    If ``X − [0, dt]·f(E, U, W) ⊆ E`` (a Picard test) then every solution that reaches X stayed
+    in E over the preceding ``dt``; we iterate ``E ← X − [0, dt]·f(E)`` with 10 % inflation
+    until the test passes. Where it never passes, E falls back to the whole domain × H (the
+    states before a crossing of {B = 0} lie in {B ≥ 0} ⊂ D). The result is intersected with
+    the domain and H."""
+    n_s = len(p.states)
+    d_lo, d_hi = p.var_lo[:n_s], p.var_hi[:n_s]
+    x_lo, x_hi = v_lo[:, :n_s], v_hi[:, :n_s]
+    u_lo = np.broadcast_to(p.control_lo, (v_lo.shape[0], p.control_lo.size))
+    u_hi = np.broadcast_to(p.control_hi, (v_lo.shape[0], p.control_hi.size))
+    dt_i = Interval.of(0.0, dt)
+    e_lo, e_hi = x_lo.copy(), x_hi.copy()
+    ok = np.zeros(v_lo.shape[0], dtype=bool)
+    for _ in range(PICARD_ITERATIONS):
+        w_lo, w_hi = v_lo.copy(), v_hi.copy()
+        w_lo[:, :n_s], w_hi[:, :n_s] = e_lo, e_hi
+        f_lo, f_hi = f_bounds(p, w_lo, w_hi, u_lo, u_hi)
+        step = dt_i * Interval(f_lo, f_hi)
+        c = Interval(x_lo, x_hi) - step
+        inside = ((c.lo >= e_lo) & (c.hi <= e_hi)).all(axis=1)
+        ok |= inside
+        grow = ~ok
+        width = c.hi - c.lo
+        e_lo = np.where(grow[:, None], np.minimum(e_lo, c.lo - 0.1 * width), e_lo)
+        e_hi = np.where(grow[:, None], np.maximum(e_hi, c.hi + 0.1 * width), e_hi)
+        if ok.all():
+            break
+    e_lo = np.where(ok[:, None], e_lo, d_lo)
+    e_hi = np.where(ok[:, None], e_hi, d_hi)
+    out_lo, out_hi = v_lo.copy(), v_hi.copy()
+    out_lo[:, :n_s] = np.maximum(e_lo, d_lo)
+    out_hi[:, :n_s] = np.minimum(e_hi, d_hi)
+    return out_lo, out_hi
+
+
 def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64) -> tuple[F64, ...]:
     b_lo, b_hi, g_lo, g_hi = p.barrier.value_and_gradient_bounds(lo, hi, tight=tight)
     v_lo, v_hi = variable_boxes(p, lo, hi)
-    u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
+    if p.hold_dt is not None:  # the held control was computed up to dt earlier
+        e_lo, e_hi = held_state_boxes(p, v_lo, v_hi, p.hold_dt)
+        u_lo, u_hi = control_bounds(p, e_lo, e_hi, tight=tight)
+    else:
+        u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
     f_lo, f_hi = f_bounds(p, v_lo, v_hi, u_lo, u_hi)
     fd = list(p.f_dims)
     lie_lo = dot_lower(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])

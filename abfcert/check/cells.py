@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from abfcert.check.bounds import leaf_bounds, point_value_bounds, value_bounds
+from abfcert.check.bounds import LeafBounds, leaf_bounds, point_value_bounds, value_bounds
 from abfcert.check.grid import Grid, split, split_mask
 from abfcert.check.problem import Problem
 from abfcert.check.settings import Settings
@@ -156,6 +156,38 @@ def classify(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> tuple[np
     return status, b_lo, b_hi
 
 
+def certifies(p: Problem, lb: LeafBounds, tau: float) -> np.ndarray:
+    """The claimed condition on each leaf: ``L_f B > τ`` (boundary form) or
+    ``L_f B + γ B > τ`` (γ form), both from lower bounds (``L_f B + γB ≥ lie_lo + γ b_lo``)."""
+    if p.gamma is None:
+        return lb.lie_lo > tau  # type: ignore[no-any-return]
+    with np.errstate(invalid="ignore"):
+        total = lb.lie_lo + p.gamma * lb.b_lo
+    return np.where(np.isnan(total), False, total > tau)  # type: ignore[no-any-return]
+
+
+def interior_failures(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> tuple[int, np.ndarray]:
+    """γ form only: cells proved inside where ``L_f B + γB > τ`` could not be proved (after
+    refinement). Returns their number and the first few indices."""
+    if p.gamma is None or cells.size == 0:
+        return 0, np.empty(0, dtype=np.int64)
+    lo, hi = grid.boxes(cells)
+    owner = np.arange(cells.size)
+    for level in range(s.depth + 1):
+        lb = leaf_bounds(p, lo, hi, tight=s.tight)
+        bad = ~certifies(p, lb, s.tau)
+        if not bad.any() or level == s.depth:
+            owner = owner[bad]
+            break
+        c_lo, c_hi, _ = split(lo[bad], hi[bad])
+        k = c_lo.shape[0] // int(bad.sum())
+        c_owner = np.repeat(owner[bad], k)
+        real = split_mask(c_lo, c_hi)
+        owner, lo, hi = c_owner[real], c_lo[real], c_hi[real]
+    failed = np.unique(owner)
+    return int(failed.size), cells[failed[:100]]
+
+
 def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> ChunkResult:
     status, b_lo, b_hi = classify(p, grid, s, index)
     cand = np.nonzero(status == CERTIFIED)[0]
@@ -174,7 +206,7 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
     area_leak = np.zeros(n_c)
     lie_worst = lb.lie_lo.copy()
     leaves = np.ones(n_c, dtype=np.int64)
-    ok0 = lb.lie_lo > s.tau
+    ok0 = certifies(p, lb, s.tau)
     area_total[ok0] = _area(lb.g_lo[ok0], lb.g_hi[ok0], c_lo[ok0], c_hi[ok0], dom_w)
 
     # refinement
@@ -202,7 +234,7 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
         ch_lo, ch_hi, parent = ch_lo[crossing], ch_hi[crossing], parent[crossing]
         leaves += np.bincount(parent, minlength=n_c)
         clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight)
-        good = clb.lie_lo > s.tau
+        good = certifies(p, clb, s.tau)
         np.add.at(
             area_total,
             parent[good],

@@ -35,7 +35,11 @@ def _face_margin(p: Problem, lo: F64, hi: F64, k: int, upper: bool, tight: bool)
         face = p.var_hi[col] if upper else p.var_lo[col]
         v_lo[:, col] = face
         v_hi[:, col] = face
-        u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
+        if p.hold_dt is None:
+            u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
+        else:  # a held control may come from anywhere earlier: the whole actuator box
+            u_lo = np.broadcast_to(p.control_lo, (a.shape[0], p.control_lo.size))
+            u_hi = np.broadcast_to(p.control_hi, (a.shape[0], p.control_hi.size))
         f_lo, f_hi = f_bounds(p, v_lo, v_hi, u_lo, u_hi)
         j = p.f_hidden[k]
         return ((-f_hi[:, j]) if upper else f_lo[:, j],)

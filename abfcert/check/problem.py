@@ -213,6 +213,8 @@ class Problem:
     barrier: BarrierModel
     domain_lo: F64
     domain_hi: F64
+    hold_dt: float | None = None  # zero-order-hold loop: the control period
+    gamma: float | None = None  # the γ form of the condition: L_f B + γ B > τ on {B ≥ 0}
 
     @property
     def n_dims(self) -> int:
@@ -314,4 +316,6 @@ def compile_candidate(c: Candidate) -> Problem:
         barrier=barrier,
         domain_lo=np.array(c.domain.lo),
         domain_hi=np.array(c.domain.hi),
+        hold_dt=c.loop.dt if c.loop.kind == "zero_order_hold" else None,
+        gamma=c.condition.gamma if c.condition.kind == "gamma" else None,
     )

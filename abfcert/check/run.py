@@ -278,6 +278,15 @@ def check_candidate(
     ]
     t = mark("separation", t)
 
+    gamma_fail = (0, np.empty(0, dtype=np.int64))
+    if p.gamma is not None:
+        if stage:
+            stage("γ condition inside")
+        from abfcert.check.cells import interior_failures
+
+        gamma_fail = interior_failures(p, grid, s, cells.index[cells.status == INSIDE])
+        t = mark("gamma", t)
+
     hidden_res = None
     if p.hidden:
         if stage:
@@ -287,7 +296,7 @@ def check_candidate(
         t = mark("hidden", t)
 
     predicate = _assemble(
-        cand, candidate_bytes, p, grid, s, pre, cells, sep_unsafe, sep_init, hidden_res
+        cand, candidate_bytes, p, grid, s, pre, cells, sep_unsafe, sep_init, hidden_res, gamma_fail[0]
     )
     wall = time.perf_counter() - t0
     predicate = predicate.model_copy(
@@ -313,6 +322,7 @@ def _assemble(
     sep_unsafe: list,  # type: ignore[type-arg]
     sep_init: list,  # type: ignore[type-arg]
     hidden_res,  # type: ignore[no-untyped-def]
+    gamma_failures: int = 0,
 ) -> cm.Predicate:
     status = cells.status
     b_status = (
@@ -454,6 +464,8 @@ def _assemble(
         )
     if cc is not None and not cc.passed:
         failures.append("the symbolic cross-check of the embedded equations failed")
+    if gamma_failures:
+        failures.append(f"L_f B + γB > τ not proved on {gamma_failures} cells inside {{B ≥ 0}}")
     verdict = decide(
         sampled=s.mode == "sampled",
         unproved_assumptions=unproved,
@@ -546,6 +558,12 @@ def _assemble(
         witnesses=witnesses,
         separation=separation,
         enclosure=enclosure,
+        condition=cm.ConditionRecord(
+            kind=cand.condition.kind,
+            gamma=cand.condition.gamma,
+            interior_cells=n[INSIDE] if p.gamma is not None else 0,
+            interior_failures=gamma_failures,
+        ),
         hidden=hidden_rec,
         cross_check=cross,
         preconditions=preconditions,

@@ -126,6 +126,7 @@ def arithmetic(pred: cm.Predicate) -> list[Finding]:
         (not pred.separation.proved)
         or (not pred.enclosure.proved)
         or (pred.cross_check.performed and pred.cross_check.passed is False)
+        or pred.condition.interior_failures > 0
     )
     if failing or v.epsilon is None:
         expected = "rejected"

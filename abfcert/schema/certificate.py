@@ -163,6 +163,15 @@ class Enclosure(Strict):
     failing_cells: list[int]
 
 
+class ConditionRecord(Strict):
+    """The claimed condition; for the γ form also its proof on the cells inside {B ≥ 0}."""
+
+    kind: Literal["boundary", "gamma"]
+    gamma: float | None
+    interior_cells: int
+    interior_failures: int
+
+
 class Hidden(Strict):
     applies: bool
     proved: bool | None
@@ -287,6 +296,7 @@ class Predicate(Strict):
     witnesses: list[Witness] = Field(description="every proven violation (re-verified by recheck)")
     separation: Separation
     enclosure: Enclosure
+    condition: ConditionRecord
     hidden: Hidden
     cross_check: CrossCheck
     preconditions: Preconditions

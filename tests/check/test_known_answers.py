@@ -138,3 +138,35 @@ def test_status_codes_are_consistent() -> None:
     b_status = c.status[c.b_index]
     assert ((b_status == CERTIFIED) | (b_status >= 3)).all()
     assert (b_status == VIOLATION).sum() == res.predicate.counts.violation
+
+
+def test_sample_and_hold_loop_is_harder_than_the_continuous_one() -> None:
+    from cases import kinematic_stanley
+
+    cont = run(kinematic_stanley((16, 16, 6))).predicate
+    c = kinematic_stanley((16, 16, 6))
+    c["loop"] = {"kind": "zero_order_hold", "dt": 0.05}
+    held = run(c).predicate
+    # holding the control for up to 50 ms can only loosen the bounds, never tighten them
+    assert held.counts.uncertified >= cont.counts.uncertified
+    assert held.counts.violation == 0  # witnesses refute only the continuous loop
+    assert "sample-and-hold" in held.claim.text
+
+
+def test_gamma_condition_is_proved_inside_too() -> None:
+    from cases import stable
+
+    c = stable()
+    c["condition"] = {"kind": "gamma", "gamma": 0.5}
+    pred = run(c).predicate
+    # L_f B + γB = 2(x² + y²) + 0.5(1 − x² − y²) > 0 on the whole disc: a barrier
+    assert pred.condition.kind == "gamma" and pred.condition.interior_failures == 0
+    assert pred.condition.interior_cells > 0 and pred.verdict.klass == "barrier"
+    assert "0.5·B(x)" in pred.claim.text
+    # ẋ = −x + 0.9, ẏ = −y: inside the disc L_f B + γB = 2x² + 2y² − 1.8x + γ(1 − x² − y²)
+    # is negative near (0.6, 0) for γ = 0.05 although the boundary condition holds there
+    d = stable()
+    d["system"]["equations"]["x"] = "-x + 0.9"
+    d["condition"] = {"kind": "gamma", "gamma": 0.05}
+    pred = run(d).predicate
+    assert pred.condition.interior_failures > 0 and pred.verdict.klass == "rejected"
