@@ -147,6 +147,11 @@ def check_sampled(
         raise InputError(
             "the sampled mode needs its constants (mode.sampled)", field="candidate.mode.sampled"
         )
+    if cand.condition.kind == "gamma":
+        raise InputError(
+            "the sampled mode estimates the boundary condition only; check the γ form in interval mode",
+            field="candidate.condition",
+        )
     ts = validate(
         TransitionSet, parse_json(transitions_bytes, what="transitions"), what="transitions"
     )
