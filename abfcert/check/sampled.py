@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 import json
 import time
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -221,8 +222,10 @@ def check_sampled(
         + 0.5 * sc.second_order_bound * rs**2
         + 0.5 * sc.second_order_bound * sc.jacobian_step * rs
     )
-    f_lo = np.nanmin(centre_f - spread - bloat[:, None, None], axis=1)[:, fd]
-    f_hi = np.nanmax(centre_f + spread + bloat[:, None, None], axis=1)[:, fd]
+    with warnings.catch_warnings():  # cells without data are all-NaN; `have` excludes them
+        warnings.simplefilter("ignore", RuntimeWarning)
+        f_lo = np.nanmin(centre_f - spread - bloat[:, None, None], axis=1)[:, fd]
+        f_hi = np.nanmax(centre_f + spread + bloat[:, None, None], axis=1)[:, fd]
 
     lb = leaf_bounds(p, lo, hi, tight=s.tight)
     lie = dot_lower(lb.g_lo, lb.g_hi, f_lo, f_hi)

@@ -1,0 +1,85 @@
+"""The sampled mode: queries → driver → transitions → an *estimated* certificate."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from builders import to_bytes
+from cases import stable
+
+from abfcert.check.sampled import _queries, check_sampled, emit_queries
+from abfcert.check.settings import Settings
+from abfcert.drivers.equations import answer
+from abfcert.errors import InputError
+
+
+def _candidate(accel: float = 1.0) -> bytes:
+    c = stable()
+    c["mode"] = {
+        "kind": "sampled",
+        "sampled": {"dt": 0.01, "jacobian_step": 0.001, "accel_bound": accel, "second_order_bound": 0.5},
+    }
+    return to_bytes(c)
+
+
+@pytest.fixture(scope="module")
+def answered(tmp_path_factory: pytest.TempPathFactory) -> tuple[bytes, dict]:  # type: ignore[type-arg]
+    cand = _candidate()
+    q = tmp_path_factory.mktemp("s") / "q.json"
+    n = emit_queries(cand, q)
+    assert n > 0
+    ts = answer(cand, q.read_bytes())
+    return cand, ts.model_dump(mode="json")
+
+
+def test_sampled_mode_is_estimated_never_proved(answered) -> None:  # type: ignore[no-untyped-def]
+    cand, ts = answered
+    res = check_sampled(cand, json.dumps(ts).encode(), Settings(workers=1))
+    pred = res.predicate
+    assert pred.verdict.evidence == "estimated"
+    assert "estimated" in pred.claim.text and "not proved" in pred.claim.text
+    assert pred.sampled is not None and pred.sampled.cells_without_data == 0
+    assert pred.settings.mode == "sampled" and pred.counts.violation == 0
+    # the stable system certifies in sampled mode too (small cells, small constants)
+    assert pred.epsilon.cells is not None and pred.epsilon.cells < 0.2
+
+
+def test_cells_without_data_stay_uncertified(answered) -> None:  # type: ignore[no-untyped-def]
+    cand, ts = answered
+    keep = [i for i in range(len(ts["state"])) if i % 7]  # drop every 7th answer
+    thin = dict(ts)
+    for k in ("state", "next_state", "query"):
+        thin[k] = [ts[k][i] for i in keep]
+    res = check_sampled(cand, json.dumps(thin).encode(), Settings(workers=1))
+    assert res.predicate.sampled is not None and res.predicate.sampled.cells_without_data > 0
+    assert res.predicate.counts.uncertified >= res.predicate.sampled.cells_without_data
+
+
+def test_asserted_constants_are_compared_with_the_data(answered) -> None:  # type: ignore[no-untyped-def]
+    _, ts = answered
+    small = _candidate(accel=1e-6)
+    q = _queries  # same queries: the candidate differs only in its constants
+    assert q is not None
+    res = check_sampled(small, json.dumps(ts).encode(), Settings(workers=1))
+    checks = res.predicate.sampled.constant_checks  # type: ignore[union-attr]
+    assert checks and checks[0].agrees is False
+
+
+def test_bad_transitions_are_refused(answered) -> None:  # type: ignore[no-untyped-def]
+    cand, ts = answered
+    wrong_dt = dict(ts, dt=0.02)
+    with pytest.raises(InputError, match="dt"):
+        check_sampled(cand, json.dumps(wrong_dt).encode(), Settings(workers=1))
+    no_query = dict(ts, query=None)
+    with pytest.raises(InputError, match="query"):
+        check_sampled(cand, json.dumps(no_query).encode(), Settings(workers=1))
+    with pytest.raises(InputError):
+        check_sampled(cand, b"{", Settings(workers=1))
+
+
+def test_driver_refuses_queries_of_another_candidate(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    q = tmp_path / "q.json"
+    emit_queries(_candidate(), q)
+    with pytest.raises(InputError, match="another candidate"):
+        answer(_candidate(accel=2.0), q.read_bytes())
