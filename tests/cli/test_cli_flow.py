@@ -140,3 +140,15 @@ def test_keygen_writes_a_0600_private_key(runner: CliRunner, tmp_path: Path) -> 
     res = runner.invoke(cli, ["keygen", "--out", str(tmp_path / "k")])
     assert res.exit_code == 0
     assert (tmp_path / "k" / "abfcert-ed25519.key").stat().st_mode & 0o777 == 0o600
+
+
+def test_python_api_check_and_verify(tmp_path: Path) -> None:
+    import abfcert
+    from abfcert.check.settings import Settings
+
+    key = attest.load_private_key(attest.example_private_key_path())
+    data = to_bytes(stable())
+    cert = abfcert.check(data, settings=Settings(workers=1), key=key, output=tmp_path / "c.json")
+    assert cert.predicate.verdict.klass == "barrier" and cert.envelope is not None
+    rep = abfcert.verify(tmp_path / "c.json", candidate=data, recheck=True)
+    assert rep.ok and rep.example_key
