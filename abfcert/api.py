@@ -102,10 +102,13 @@ def sign_and_write(statement: dict[str, object], private_key: object, path: Path
     return envelope
 
 
-def write_report(envelope: bytes, candidate: bytes | None, path: Path) -> None:
+def write_report(
+    envelope: bytes, candidate: bytes | None, path: Path, *, trusted_keys: list[object] | None = None
+) -> None:
+    """Render the HTML safety report of a signed certificate (atomically)."""
     from abfcert.report import report_from_envelope
 
-    report_from_envelope(envelope, candidate, path)
+    report_from_envelope(envelope, candidate, path, trusted_keys=trusted_keys)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)

@@ -133,19 +133,18 @@ def leaf_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> LeafBoun
 
 
 def value_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
-    """Barrier value bounds over each leaf, by a cascade of sound methods. Plain IBP when not
-    ``tight`` or the network has no Taylor model; otherwise the cheap mean-value form
-    everywhere (at this grid size it leaves ~10× fewer cells open than IBP, at ~1.5× its
-    cost), intersected with the Taylor mean-value form where it still contains 0. Every pass
-    runs on fixed row batches, so a leaf's bounds depend on that leaf only."""
+    """Barrier value bounds over each leaf, by a cascade of sound methods, each intersected
+    with the previous: IBP everywhere (exact for square activations, and the reference for
+    the monotonicity of ``tight``); then, where the bounds still contain 0, the cheap
+    mean-value form; then the Taylor mean-value form. Every pass runs on fixed row batches,
+    so a leaf's bounds depend on that leaf only."""
     if lo.shape[0] == 0:
         return np.empty(0), np.empty(0)
-    first = "mean_value" if tight and p.barrier.taylor is not None else "ibp"
     b_lo, b_hi = map_fixed_batches(
-        lambda a, b: p.barrier.value_bounds(a, b, method=first), [lo, hi]
+        lambda a, b: p.barrier.value_bounds(a, b, method="ibp"), [lo, hi]
     )
     if tight and p.barrier.taylor is not None:
-        for method in ("taylor",):
+        for method in ("mean_value", "taylor"):
             open_ = np.nonzero((b_lo <= 0.0) & (b_hi >= 0.0))[0]
             if open_.size == 0:
                 break

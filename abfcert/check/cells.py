@@ -84,7 +84,7 @@ def proven_zeros(p: Problem, lo: F64, hi: F64) -> tuple[np.ndarray, np.ndarray]:
 
 def probe_point(lo: F64, hi: F64, which: int) -> F64:
     """The probe point number ``which`` (0 = centre, 1.. = corners) of each box."""
-    return _probe_points(lo, hi)[:, which, :]  # type: ignore[no-any-return]
+    return _probe_points(lo, hi)[:, which, :]
 
 
 def _orientation(g_lo: F64, g_hi: F64, widths: F64) -> np.ndarray:
@@ -160,13 +160,15 @@ def certifies(p: Problem, lb: LeafBounds, tau: float) -> np.ndarray:
     """The claimed condition on each leaf: ``L_f B > τ`` (boundary form) or
     ``L_f B + γ B > τ`` (γ form), both from lower bounds (``L_f B + γB ≥ lie_lo + γ b_lo``)."""
     if p.gamma is None:
-        return lb.lie_lo > tau  # type: ignore[no-any-return]
+        return lb.lie_lo > tau
     with np.errstate(invalid="ignore"):
         total = lb.lie_lo + p.gamma * lb.b_lo
-    return np.where(np.isnan(total), False, total > tau)  # type: ignore[no-any-return]
+    return np.where(np.isnan(total), False, total > tau)
 
 
-def interior_failures(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> tuple[int, np.ndarray]:
+def interior_failures(
+    p: Problem, grid: Grid, s: Settings, cells: np.ndarray
+) -> tuple[int, np.ndarray]:
     """γ form only: cells proved inside where ``L_f B + γB > τ`` could not be proved (after
     refinement). Returns their number and the first few indices."""
     if p.gamma is None or cells.size == 0:

@@ -27,7 +27,7 @@ def dependency_versions() -> dict[str, str]:
 
 def _blas() -> str:
     try:
-        cfg = np.show_config(mode="dicts")  # type: ignore[call-arg]
+        cfg = np.show_config(mode="dicts")
         blas = cfg.get("Build Dependencies", {}).get("blas", {})
         return f"{blas.get('name', '?')} {blas.get('version', '?')}"
     except Exception:  # pragma: no cover - numpy builds differ

@@ -71,7 +71,7 @@ class Grid:
             ks = np.nonzero((e[:-1] <= b) & (e[1:] >= a))[0]
             ranges.append(ks)
         mesh = np.meshgrid(*ranges, indexing="ij")
-        return np.ravel_multi_index(tuple(m.ravel() for m in mesh), self.shape)  # type: ignore[no-any-return]
+        return np.ravel_multi_index(tuple(m.ravel() for m in mesh), self.shape)
 
     def widths(self) -> F64:
         """Nominal cell widths per dimension (for orientation classes and reports)."""
@@ -92,9 +92,9 @@ def split(lo: F64, hi: F64) -> tuple[F64, F64, np.ndarray]:
     bits = (np.arange(k)[:, None] >> np.arange(d)[None, :]) & 1  # (2^d, d), 1 = upper half
     c_lo = np.where(bits[None, :, :] == 1, mid[:, None, :], lo[:, None, :])
     c_hi = np.where(bits[None, :, :] == 1, hi[:, None, :], mid[:, None, :])
-    return c_lo.reshape(n * k, d), c_hi.reshape(n * k, d), ok_dim.all(axis=1)
+    return c_lo.reshape(n * k, d), c_hi.reshape(n * k, d), np.asarray(ok_dim.all(axis=1))
 
 
 def split_mask(lo: F64, hi: F64) -> np.ndarray:
     """Children produced by :func:`split` that are genuine (not degenerate copies)."""
-    return (hi > lo).all(axis=1)  # type: ignore[no-any-return]
+    return np.asarray((hi > lo).all(axis=1))

@@ -62,7 +62,7 @@ def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> Hidd
                 if owner.size == 0:
                     break
                 margin = _face_margin(p, lo, hi, k, upper, s.tight)
-                bad = ~(margin > 0)
+                bad = np.asarray(~(margin > 0))
                 if not bad.any() or level == s.depth:
                     owner = owner[bad]
                     break
@@ -86,7 +86,7 @@ def recorded_outside_share(
     hv = full_states[:, cols]
     lo = p.var_lo[list(p.hidden_columns)]
     hi = p.var_hi[list(p.hidden_columns)]
-    out = ((hv < lo) | (hv > hi)).any(axis=1)
+    out = np.asarray(((hv < lo) | (hv > hi)).any(axis=1))
     if near is not None:
         if not near.any():
             return None

@@ -75,7 +75,7 @@ class InputNormaliser:
         return y.lo, y.hi
 
     def points(self, x: F64) -> F64:
-        return (x[:, list(self.columns)] - self.offset) / self.scale  # type: ignore[no-any-return]
+        return (x[:, list(self.columns)] - self.offset) / self.scale
 
 
 @dataclass(frozen=True)
@@ -177,12 +177,12 @@ class BarrierModel:
         return v_lo, v_hi, g.lo, g.hi
 
     def points(self, x: F64) -> F64:
-        return forward_point(self.net, self.normaliser.points(x))[:, 0]  # type: ignore[no-any-return]
+        return forward_point(self.net, self.normaliser.points(x))[:, 0]
 
     def gradient_points(self, x: F64) -> F64:
         from abfcert.interval.mlp import gradient_point
 
-        return gradient_point(self.net, self.normaliser.points(x))[:, 0, :] / self.normaliser.scale  # type: ignore[no-any-return]
+        return gradient_point(self.net, self.normaliser.points(x))[:, 0, :] / self.normaliser.scale
 
 
 def _params(values: dict[str, float]) -> dict[sympy.Symbol, sympy.Rational]:

@@ -32,11 +32,11 @@ from abfcert.check.cells import (
 from abfcert.check.environment import dependency_versions, environment, fingerprint
 from abfcert.check.epsilon import AREA_NOTE, compute_epsilon
 from abfcert.check.grid import Grid
-from abfcert.check.hidden import check_hidden, recorded_outside_share
+from abfcert.check.hidden import HiddenResult, check_hidden, recorded_outside_share
 from abfcert.check.preconditions import PreconditionReport, check_preconditions
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.regions import leaking_regions
-from abfcert.check.separation import check_box, sample_share
+from abfcert.check.separation import BoxResult, check_box, sample_share
 from abfcert.check.settings import Settings
 from abfcert.check.verdict import claim_sentence, decide
 from abfcert.check.witness import Witnesses
@@ -296,13 +296,23 @@ def check_candidate(
         t = mark("hidden", t)
 
     predicate = _assemble(
-        cand, candidate_bytes, p, grid, s, pre, cells, sep_unsafe, sep_init, hidden_res, gamma_fail[0]
+        cand,
+        candidate_bytes,
+        p,
+        grid,
+        s,
+        pre,
+        cells,
+        sep_unsafe,
+        sep_init,
+        hidden_res,
+        gamma_fail[0],
     )
     wall = time.perf_counter() - t0
     predicate = predicate.model_copy(
         update={"timings": cm.Timings(wall_seconds=round(wall, 3), stages=stages)}
     )
-    statement = {
+    statement: dict[str, object] = {
         "_type": cm.STATEMENT_TYPE,
         "subject": [{"name": cand.name, "digest": {"sha256": sha256_hex(candidate_bytes)}}],
         "predicateType": cm.PREDICATE_TYPE,
@@ -319,9 +329,9 @@ def _assemble(
     s: Settings,
     pre: PreconditionReport,
     cells: ChunkResult,
-    sep_unsafe: list,  # type: ignore[type-arg]
-    sep_init: list,  # type: ignore[type-arg]
-    hidden_res,  # type: ignore[no-untyped-def]
+    sep_unsafe: list[BoxResult],
+    sep_init: list[BoxResult],
+    hidden_res: HiddenResult | None,
     gamma_failures: int = 0,
 ) -> cm.Predicate:
     status = cells.status
@@ -568,8 +578,8 @@ def _assemble(
         cross_check=cross,
         preconditions=preconditions,
         verdict=cm.Verdict(
-            evidence=verdict.evidence,  # type: ignore[arg-type]
-            klass=verdict.klass,  # type: ignore[arg-type]
+            evidence=verdict.evidence,
+            klass=verdict.klass,
             epsilon=verdict.epsilon,
             epsilon_max=s.epsilon_max,
             epsilon_max_source=s.epsilon_max_source,
@@ -618,8 +628,11 @@ def _hidden_record(cand: Candidate, p: Problem, res) -> tuple[cm.Hidden, list[st
     assumption = None
     unproved = []
     if not res.proved:
-        pct = "unknown" if share is None else f"{100 * share:.2f} %"
-        assumption = f"assumes the hidden states stay in H (not proved; {pct} of recorded states lie outside H)"
+        if share is None:
+            seen = "no recorded full states to compare"
+        else:
+            seen = f"{100 * share:.2f} % of recorded states lie outside H"
+        assumption = f"assumes the hidden states stay in H (not proved; {seen})"
         unproved.append(assumption)
     box = cm.Box(lo=list(cand.hidden.lo), hi=list(cand.hidden.hi))
     return (
@@ -680,7 +693,7 @@ def uncertified_points(result: CheckResult) -> F64:
     if c.witnesses is not None and c.witnesses.proved.size:
         pts = c.witnesses.fixed[:, list(result.problem.dim_columns)]
         centres = np.concatenate([centres, pts])
-    return centres[np.isfinite(centres).all(axis=1)]
+    return np.asarray(centres[np.isfinite(centres).all(axis=1)], dtype=np.float64)
 
 
 __all__ = ["CheckResult", "check_candidate", "decode_decisions", "run_cells", "uncertified_points"]

@@ -201,9 +201,9 @@ def check_sampled(
     start[qi[use]] = st[use]
     dist[qi] = dist_q
 
-    f_hat = f_hat.reshape(cells.size, d + 1, n_v, -1)
-    start = start.reshape(cells.size, d + 1, n_v, -1)
-    dist = dist.reshape(cells.size, d + 1, n_v)
+    f_hat = np.reshape(f_hat, (cells.size, d + 1, n_v, -1))
+    start = np.reshape(start, (cells.size, d + 1, n_v, -1))
+    dist = np.reshape(dist, (cells.size, d + 1, n_v))
     have = np.isfinite(f_hat).all(axis=(1, 2, 3))
 
     lo, hi = grid.boxes(cells)
@@ -302,7 +302,7 @@ def check_sampled(
     pred = pred.model_copy(
         update={"sampled": sampled, "timings": cm.Timings(wall_seconds=round(wall, 3), stages={})}
     )
-    statement = {
+    statement: dict[str, object] = {
         "_type": cm.STATEMENT_TYPE,
         "subject": [{"name": cand.name, "digest": {"sha256": sha256_hex(candidate_bytes)}}],
         "predicateType": cm.PREDICATE_TYPE,

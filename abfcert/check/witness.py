@@ -224,4 +224,4 @@ def verify_witness(
     _, vm_hi = point_value_bounds(p, p_minus)
     vp_lo, _ = point_value_bounds(p, p_plus)
     up_ = lie_upper_fixed(p, box_lo, box_hi, fixed)
-    return inside & within & (vm_hi < 0) & (vp_lo > 0) & (up_ < 0)  # type: ignore[no-any-return]
+    return inside & within & (vm_hi < 0) & (vp_lo > 0) & (up_ < 0)

@@ -227,7 +227,8 @@ def check(
     if report_path:
         from abfcert.api import write_report
 
-        write_report(envelope, data, Path(report_path))
+        public = private_key.public_key()  # type: ignore[attr-defined]
+        write_report(envelope, data, Path(report_path), trusted_keys=[public])
     print_summary(
         result.predicate,
         out,
@@ -330,15 +331,18 @@ def keygen(directory: str | None, name: str, force: bool) -> None:
 @click.option(
     "--candidate", type=click.Path(dir_okay=False), help="the candidate (for barrier plots)"
 )
+@click.option("--pubkey", type=click.Path(dir_okay=False), help="trusted public key (PEM)")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
-def report(certificate: str, candidate: str | None, output: str) -> None:
+def report(certificate: str, candidate: str | None, pubkey: str | None, output: str) -> None:
     """Render the self-contained HTML safety report of a certificate."""
+    from abfcert import attest
     from abfcert.api import write_report
     from abfcert.schema import read_bytes
 
     env = read_bytes(certificate, what="certificate")
     cand = read_bytes(candidate, what="candidate") if candidate else None
-    write_report(env, cand, Path(output))
+    keys: list[object] | None = [attest.load_public_key(pubkey)] if pubkey else None
+    write_report(env, cand, Path(output), trusted_keys=keys)
     out.print(f"report: {output}")
 
 

@@ -84,7 +84,7 @@ def tanh_d2(z: Interval) -> Interval:
     a_lo, a_hi = _TANH2_Z * (1 - _EXT_GUARD), _TANH2_Z * (1 + _EXT_GUARD)
     has_min = (z.lo <= a_hi) & (z.hi >= a_lo)
     has_max = (z.lo <= -a_lo) & (z.hi >= -a_hi)
-    e_hi = up(np.float64(_TANH2_EXT * (1 + 1e-12))).item()
+    e_hi = math.nextafter(_TANH2_EXT * (1 + 1e-12), math.inf)
     r = _range_from_points(
         [t_lo.lo, t_hi.lo], [t_lo.hi, t_hi.hi], [(has_min, -e_hi, -e_hi), (has_max, e_hi, e_hi)]
     )
@@ -102,7 +102,7 @@ def _tanh_d3_of_q(q: Interval) -> Interval:
 
     a, b = p(q.lo), p(q.hi)
     has_max = (q.lo <= 2.0 / 3.0 + 1e-9) & (q.hi >= 2.0 / 3.0 - 1e-9)
-    two_thirds_hi = up(np.float64(2.0 / 3.0 + 1e-12)).item()
+    two_thirds_hi = math.nextafter(2.0 / 3.0 + 1e-12, math.inf)
     r = _range_from_points([a.lo, b.lo], [a.hi, b.hi], [(has_max, -2.0, two_thirds_hi)])
     return Interval(np.maximum(r.lo, -2.0), np.minimum(r.hi, two_thirds_hi))
 
@@ -200,7 +200,7 @@ def sigmoid_d2(z: Interval) -> Interval:
     a_lo, a_hi = _SIG2_Z * (1 - _EXT_GUARD), _SIG2_Z * (1 + _EXT_GUARD)
     has_min = (z.lo <= a_hi) & (z.hi >= a_lo)
     has_max = (z.lo <= -a_lo) & (z.hi >= -a_hi)
-    e = up(np.float64(_SIG2_EXT * (1 + 1e-12))).item()
+    e = math.nextafter(_SIG2_EXT * (1 + 1e-12), math.inf)
     r = _range_from_points([a.lo, b.lo], [a.hi, b.hi], [(has_min, -e, -e), (has_max, e, e)])
     return Interval(np.maximum(r.lo, -e), np.minimum(r.hi, e))
 
@@ -215,7 +215,7 @@ def sigmoid_d3(z: Interval) -> Interval:
 
     a, b = g(p.lo), g(p.hi)
     has_max = (p.lo <= 1.0 / 12.0 + 1e-9) & (p.hi >= 1.0 / 12.0 - 1e-9)
-    e = up(np.float64(1.0 / 24.0 + 1e-12)).item()
+    e = math.nextafter(1.0 / 24.0 + 1e-12, math.inf)
     r = _range_from_points([a.lo, b.lo], [a.hi, b.hi], [(has_max, -0.125, e)])
     return Interval(np.maximum(r.lo, -0.125), np.minimum(r.hi, e))
 

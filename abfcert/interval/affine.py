@@ -100,7 +100,7 @@ def affine_bounds(layer: AffineLayer, lo: F64, hi: F64) -> tuple[F64, F64]:
 
 def affine_point(layer: AffineLayer, x: F64) -> F64:
     """Plain float ``W x + b`` (for searches and simulation, never for proofs)."""
-    return x @ layer.weight.T + layer.bias  # type: ignore[no-any-return]
+    return x @ layer.weight.T + layer.bias
 
 
 def dot_lower(a_lo: F64, a_hi: F64, b_lo: F64, b_hi: F64) -> F64:

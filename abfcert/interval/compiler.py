@@ -148,7 +148,7 @@ class Program:
             return self._push(_Node(op, args), (op, args))
         for cls, op in _UNARY.items():
             if isinstance(e, cls):
-                (arg_e,) = e.args
+                (arg_e,) = e.args  # type: ignore[attr-defined]
                 a = self._build(arg_e)
                 if op == "tan":
                     self._cond("no_tan_pole", arg_e, a)
@@ -171,16 +171,20 @@ class Program:
         n = (
             num[0]
             if len(num) == 1
-            else (self._const(Fraction(1)) if not num else self._push(
-                _Node("mul", tuple(num)), ("mul", tuple(num))
-            ))
+            else (
+                self._const(Fraction(1))
+                if not num
+                else self._push(_Node("mul", tuple(num)), ("mul", tuple(num)))
+            )
         )
         if not den:
             return n
         if len(den) == 1:
             d, d_expr = den[0]
         else:
-            d = self._push(_Node("mul", tuple(i for i, _ in den)), ("mul", tuple(i for i, _ in den)))
+            d = self._push(
+                _Node("mul", tuple(i for i, _ in den)), ("mul", tuple(i for i, _ in den))
+            )
             d_expr = sympy.Mul(*[x for _, x in den])
         self._cond("nonzero", d_expr, d)
         return self._push(_Node("div", (n, d)), ("div", n, d))
@@ -216,9 +220,7 @@ class Program:
             q = self._const(Fraction(int(exp_e.p), int(exp_e.q)))
             m = self._push(_Node("mul", (q, lg)), ("mul", (q, lg)))
             return self._push(_Node("exp", (m,)), ("exp", m))
-        raise ExpressionError(
-            f"unsupported exponent {exp_e} in {e}", field=self._context or None
-        )
+        raise ExpressionError(f"unsupported exponent {exp_e} in {e}", field=self._context or None)
 
     # ------------------------------------------------------------------ evaluation
     @property
@@ -263,7 +265,7 @@ def _eval_interval(
     op = node.op
     a = [vals[i] for i in node.args]
     if op == "sym":
-        x = inputs[node.value]  # type: ignore[index]
+        x = inputs[int(node.value)]  # type: ignore[call-overload]
         return Interval(np.broadcast_to(x.lo, shape), np.broadcast_to(x.hi, shape))
     if op == "const":
         return _const_interval(node.value, shape)
@@ -321,13 +323,11 @@ _POINT_UNARY: dict[str, Callable[[F64], F64]] = {
 }
 
 
-def _eval_point(
-    node: _Node, vals: list[F64], inputs: Sequence[F64], shape: tuple[int, ...]
-) -> F64:
+def _eval_point(node: _Node, vals: list[F64], inputs: Sequence[F64], shape: tuple[int, ...]) -> F64:
     op = node.op
     a = [vals[i] for i in node.args]
     if op == "sym":
-        return inputs[node.value]  # type: ignore[index]
+        return inputs[int(node.value)]  # type: ignore[call-overload]
     if op == "const":
         return np.full(shape, np.pi if node.value == "pi" else float(node.value))  # type: ignore[arg-type]
     if op == "add":
@@ -364,6 +364,10 @@ class SideConditionResult:
 
 
 def _holds(cond: SideCondition, vals: list[Interval]) -> np.ndarray:
+    return np.asarray(_holds_any(cond, vals), dtype=bool)
+
+
+def _holds_any(cond: SideCondition, vals: list[Interval]) -> object:
     v = vals[cond.node]
     if cond.kind == "nonzero":
         return (v.lo > 0.0) | (v.hi < 0.0)
@@ -397,9 +401,7 @@ def prove_side_conditions(
         witness = None
         while True:
             used += los.shape[0]
-            vals = program.evaluate_nodes(
-                [Interval(los[:, i], his[:, i]) for i in range(lo0.size)]
-            )
+            vals = program.evaluate_nodes([Interval(los[:, i], his[:, i]) for i in range(lo0.size)])
             ok = _holds(cond, vals)
             if ok.all():
                 proved = True

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -94,8 +94,8 @@ class Interval:
     def is_finite(self) -> NDArray_bool:
         return np.isfinite(self.lo) & np.isfinite(self.hi)
 
-    def __getitem__(self, key: object) -> Interval:
-        return Interval(self.lo[key], self.hi[key])  # type: ignore[index]
+    def __getitem__(self, key: Any) -> Interval:
+        return Interval(self.lo[key], self.hi[key])
 
     def __add__(self, other: Operand) -> Interval:
         return add(self, as_interval(other))

@@ -57,12 +57,12 @@ def down(x: F64) -> F64:
     x alike), so the exact difference is ≤ pred(x), and round-to-nearest is monotone, so the
     computed difference is ≤ pred(x) too. Five times faster than ``np.nextafter``; at most one
     extra ulp of width. An infinite ``x`` gives NaN or ±inf, which callers sanitize."""
-    return x - (np.abs(x) * _STEP + _TINY)  # type: ignore[no-any-return]
+    return x - (np.abs(x) * _STEP + _TINY)
 
 
 def up(x: F64) -> F64:
     """A float at or above the successor of ``x`` (see :func:`down`)."""
-    return x + (np.abs(x) * _STEP + _TINY)  # type: ignore[no-any-return]
+    return x + (np.abs(x) * _STEP + _TINY)
 
 
 def down_scalar(x: float) -> float:

@@ -9,13 +9,13 @@ are never trusted; they are only compared with what the checker derives.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Final, Literal
 
 from pydantic import Field, field_validator, model_validator
 
 from abfcert.schema.common import Box, FiniteFloat, Limits, Name, Strict, check_matrix
 
-CANDIDATE_VERSION = "abfcert/candidate/v1"
+CANDIDATE_VERSION: Final = "abfcert/candidate/v1"
 
 SMOOTH_ACTIVATIONS = ("tanh", "softplus", "sigmoid", "identity", "square")
 CONTROLLER_ACTIVATIONS = (*SMOOTH_ACTIVATIONS, "relu", "abs")

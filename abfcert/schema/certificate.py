@@ -10,15 +10,15 @@ re-checker must reproduce exactly also appear as ``float.hex()``.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Final, Literal
 
 from pydantic import Field
 
 from abfcert.schema.common import Strict
 
-CERTIFICATE_VERSION = "abfcert/certificate/v1"
-PREDICATE_TYPE = "https://abfcert.dev/certificate/v1"
-STATEMENT_TYPE = "https://in-toto.io/Statement/v1"
+CERTIFICATE_VERSION: Final = "abfcert/certificate/v1"
+PREDICATE_TYPE: Final = "https://abfcert.dev/certificate/v1"
+STATEMENT_TYPE: Final = "https://in-toto.io/Statement/v1"
 
 Evidence = Literal["proved", "conditional", "estimated"]
 Klass = Literal["barrier", "almost-barrier", "rejected"]

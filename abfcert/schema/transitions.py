@@ -9,14 +9,14 @@ same :class:`TransitionSet` without query indices.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Final, Literal
 
 from pydantic import Field, model_validator
 
 from abfcert.schema.common import FiniteFloat, Limits, Name, Strict
 
-QUERIES_VERSION = "abfcert/queries/v1"
-TRANSITIONS_VERSION = "abfcert/transitions/v1"
+QUERIES_VERSION: Final = "abfcert/queries/v1"
+TRANSITIONS_VERSION: Final = "abfcert/transitions/v1"
 
 
 class QuerySet(Strict):
