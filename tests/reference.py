@@ -53,6 +53,7 @@ conversion of a reference back to float).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from fractions import Fraction
@@ -752,3 +753,331 @@ def iv_eval_sympy(
         raise UnsupportedExpression(f"exponent {exp_e} in {e}")
 
     return ev(expr)
+
+
+# --------------------------------------------------------------------------- networks
+# References for the network bounds (abfcert.interval.{affine,mlp,taylor,crown}). They work
+# on raw mpmath numbers (``libmp`` tuples), not ``iv`` objects, because that is ~20× faster
+# and lets the tests afford a few hundred cells: a float64 weight times a 113-bit endpoint
+# is exact, sums are exact, and each layer's results are rounded outward to REF_PREC bits
+# once. Only the activations' endpoint values round (directed, widened: ``_tanh_point`` and
+# friends above). The structure is the fast code's IBP: the exact range of ``W h + b`` over
+# the box of ``h``, then the exact range of the activation over each pre-activation interval.
+
+RawIv = tuple[Any, Any]
+"""An interval of raw mpf endpoints ``(lo, hi)``, lo ≤ hi."""
+
+_IV_HI = MPIntervalContext()
+_IV_HI.prec = 256
+
+
+def raw(x: float) -> Any:
+    """A float as an exact raw mpf."""
+    return libmp.from_float(float(x))
+
+
+def raw_point(x: float) -> RawIv:
+    r = raw(x)
+    return r, r
+
+
+def _round_out(iv: RawIv) -> RawIv:
+    return libmp.mpf_pos(iv[0], _P, _F), libmp.mpf_pos(iv[1], _P, _C)
+
+
+def _iv_hi_raw(x: IVal) -> RawIv:
+    return _raw(x)
+
+
+def _raw_mul_iv(a: RawIv, b: RawIv) -> RawIv:
+    """The exact range of ``a·b`` (4 exact products)."""
+    ps = [libmp.mpf_mul(x, y) for x in a for y in b]
+    lo, hi = ps[0], ps[0]
+    for p in ps[1:]:
+        lo, hi = _min_raw(lo, p), _max_raw(hi, p)
+    return lo, hi
+
+
+def _scaled(w: Any, w_neg: bool, iv: RawIv) -> RawIv:
+    """The exact range of ``w·x`` for a point ``w`` and ``x`` in ``iv``."""
+    a, b = libmp.mpf_mul(w, iv[0]), libmp.mpf_mul(w, iv[1])
+    return (b, a) if w_neg else (a, b)
+
+
+def ref_affine(
+    weight: Any, bias: Any | None, box: list[RawIv], rel_uncertainty: float = 0.0
+) -> list[RawIv]:
+    """An enclosure of ``{W* h + b : h ∈ box, |W* − W| ≤ ρ|W|}`` per output (ρ =
+    ``rel_uncertainty``, a float taken exactly): exact sums of the per-term extremes, then
+    rounded outward. ``weight`` is a float array (m, n), ``bias`` (m,) or None."""
+    m, n = weight.shape
+    rho = raw(rel_uncertainty)
+    out = []
+    for i in range(m):
+        lo = hi = raw(bias[i]) if bias is not None else libmp.fzero
+        for j in range(n):
+            w = float(weight[i, j])
+            if w == 0.0:
+                continue
+            wr = raw(w)
+            if rel_uncertainty == 0.0:
+                t_lo, t_hi = _scaled(wr, w < 0.0, box[j])
+            else:
+                dw = libmp.mpf_mul(libmp.mpf_abs(wr), rho)
+                t_lo, t_hi = _raw_mul_iv((libmp.mpf_sub(wr, dw), libmp.mpf_add(wr, dw)), box[j])
+            lo, hi = libmp.mpf_add(lo, t_lo), libmp.mpf_add(hi, t_hi)
+        out.append(_round_out((lo, hi)))
+    return out
+
+
+# Activation ranges. Each function of z is written through a monotone quantity v(z) (t = tanh z,
+# s = σ(z), or z itself) and a polynomial P(v) whose critical points are known in closed form,
+# so the exact range over [v_lo, v_hi] is the hull of P at both ends and at the critical points
+# that may lie inside (enclosed at 256 bits: including one that is just outside only widens).
+_Crit = tuple[Any, Any, Any, Any]
+"""(abscissa lo, abscissa hi, value lo, value hi), raw."""
+
+
+def _crit(abscissa: IVal, value: IVal) -> _Crit:
+    return (*_iv_hi_raw(abscissa), *_iv_hi_raw(value))
+
+
+_S3 = _IV_HI.sqrt(3)
+_S23 = _IV_HI.sqrt(_IV_HI.mpf(2) / 3)
+_ACT_POLY: dict[tuple[str, int], tuple[tuple[int, ...], tuple[_Crit, ...]]] = {
+    # tanh, in t: σ′ = 1 − t², σ″ = −2t + 2t³, σ‴ = −2 + 8t² − 6t⁴
+    ("tanh", 1): ((1, 0, -1), (_crit(_IV_HI.mpf(0), _IV_HI.mpf(1)),)),
+    ("tanh", 2): (
+        (0, -2, 0, 2),
+        (_crit(1 / _S3, -4 * _S3 / 9), _crit(-1 / _S3, 4 * _S3 / 9)),
+    ),
+    ("tanh", 3): (
+        (-2, 0, 8, 0, -6),
+        (
+            _crit(_IV_HI.mpf(0), _IV_HI.mpf(-2)),
+            _crit(_S23, _IV_HI.mpf(2) / 3),
+            _crit(-_S23, _IV_HI.mpf(2) / 3),
+        ),
+    ),
+    # sigmoid, in s: σ′ = s − s², σ″ = s − 3s² + 2s³, σ‴ = s − 7s² + 12s³ − 6s⁴
+    ("sigmoid", 1): ((0, 1, -1), (_crit(_IV_HI.mpf(0.5), _IV_HI.mpf(0.25)),)),
+    ("sigmoid", 2): (
+        (0, 1, -3, 2),
+        (_crit((3 - _S3) / 6, _S3 / 18), _crit((3 + _S3) / 6, -_S3 / 18)),
+    ),
+    ("sigmoid", 3): (
+        (0, 1, -7, 12, -6),
+        (
+            _crit(_IV_HI.mpf(0.5), _IV_HI.mpf(-0.125)),
+            _crit((1 - _S23) / 2, _IV_HI.mpf(1) / 24),
+            _crit((1 + _S23) / 2, _IV_HI.mpf(1) / 24),
+        ),
+    ),
+}
+_ACT_POLY[("softplus", 1)] = ((0, 1), ())
+_ACT_POLY[("softplus", 2)] = _ACT_POLY[("sigmoid", 1)]
+_ACT_POLY[("softplus", 3)] = _ACT_POLY[("sigmoid", 2)]
+
+
+def _poly(coefs: tuple[int, ...], v: Any) -> Any:
+    """``Σ cₖ vᵏ`` exactly (Horner)."""
+    acc = libmp.from_int(coefs[-1])
+    for c in reversed(coefs[:-1]):
+        acc = libmp.mpf_add(libmp.mpf_mul(acc, v), libmp.from_int(c))
+    return acc
+
+
+def _poly_range(coefs: tuple[int, ...], crits: tuple[_Crit, ...], v: RawIv) -> RawIv:
+    a, b = _poly(coefs, v[0]), _poly(coefs, v[1])
+    lo, hi = _min_raw(a, b), _max_raw(a, b)
+    for c_lo, c_hi, val_lo, val_hi in crits:
+        if libmp.mpf_le(v[0], c_hi) and libmp.mpf_le(c_lo, v[1]):
+            lo, hi = _min_raw(lo, val_lo), _max_raw(hi, val_hi)
+    return _round_out((lo, hi))
+
+
+# memoised: value, σ′ and σ″ at one point share the same endpoint enclosure
+_TANH_C = functools.lru_cache(maxsize=1 << 16)(_tanh_point)
+_SIGMOID_C = functools.lru_cache(maxsize=1 << 16)(_sigmoid_point)
+_SOFTPLUS_C = functools.lru_cache(maxsize=1 << 16)(_softplus_point)
+
+_MONOTONE_POINT: dict[str, Callable[[Any], tuple[Any, Any]]] = {
+    "tanh": _TANH_C,
+    "sigmoid": _SIGMOID_C,
+    "softplus": _SIGMOID_C,  # the variable of softplus′, ″, ‴ is s = σ(z)
+}
+
+
+def _monotone_raw(point: Callable[[Any], tuple[Any, Any]], z: RawIv) -> RawIv:
+    if z[0] == z[1]:
+        return point(z[0])
+    return point(z[0])[0], point(z[1])[1]
+
+
+def ref_activation(name: str, z: RawIv) -> RawIv:
+    """An enclosure of ``{σ(x) : x ∈ z}``."""
+    lo, hi = z
+    if name == "identity":
+        return z
+    if name == "relu":
+        return _max_raw(lo, libmp.fzero), _max_raw(hi, libmp.fzero)
+    if name in ("square", "abs"):
+        a, b = libmp.mpf_abs(lo), libmp.mpf_abs(hi)
+        small = libmp.fzero if _is_neg(lo) and not _is_neg(hi) else _min_raw(a, b)
+        big = _max_raw(a, b)
+        if name == "abs":
+            return small, big
+        return _round_out((libmp.mpf_mul(small, small), libmp.mpf_mul(big, big)))
+    point = {"tanh": _TANH_C, "sigmoid": _SIGMOID_C, "softplus": _SOFTPLUS_C}[name]
+    return _monotone_raw(point, z)
+
+
+def ref_activation_derivative(name: str, order: int, z: RawIv) -> RawIv:
+    """An enclosure of ``{σ⁽ᵒʳᵈᵉʳ⁾(x) : x ∈ z}`` (order 1, 2, 3). relu and abs use the
+    one-sided convention of the fast code (σ′ = 1 where z > 0, −1 for abs where z < 0)."""
+    lo, hi = z
+    zero, one = libmp.fzero, libmp.fone
+    if name == "identity":
+        return (one, one) if order == 1 else (zero, zero)
+    if name == "square":
+        if order == 1:
+            return libmp.mpf_shift(lo, 1), libmp.mpf_shift(hi, 1)
+        two = libmp.from_int(2)
+        return (two, two) if order == 2 else (zero, zero)
+    if name == "relu":
+        return (one if libmp.mpf_gt(lo, zero) else zero, one if libmp.mpf_gt(hi, zero) else zero)
+    if name == "abs":
+        return (
+            one if libmp.mpf_ge(lo, zero) else libmp.fnone,
+            libmp.fnone if libmp.mpf_le(hi, zero) else one,
+        )
+    coefs, crits = _ACT_POLY[(name, order)]
+    return _poly_range(coefs, crits, _monotone_raw(_MONOTONE_POINT[name], z))
+
+
+Layer = tuple[Any, Any, str]
+"""``(W, b, activation)`` as given to ``abfcert.interval.mlp.build_network``."""
+
+
+def ref_forward(layers: list[Layer], box: list[RawIv]) -> tuple[list[list[RawIv]], list[RawIv]]:
+    """IBP in the reference arithmetic: (pre-activation enclosures per layer, output)."""
+    pre = []
+    h = box
+    for w, b, act in layers:
+        z = ref_affine(w, b, h)
+        pre.append(z)
+        h = [ref_activation(act, zi) for zi in z]
+    return pre, h
+
+
+def ref_jacobian(layers: list[Layer], pre: list[list[RawIv]]) -> list[list[RawIv]]:
+    """Forward-mode IBP Jacobian (out × in) from :func:`ref_forward`'s pre-activations:
+    ``J_{z₁} = W₁``, ``J_{h_l} = σ′(Z_l) ⊙ J_{z_l}``, ``J_{z_{l+1}} = W_{l+1} J_{h_l}``."""
+    w1 = layers[0][0]
+    jac = [[raw_point(float(w1[j, i])) for i in range(w1.shape[1])] for j in range(w1.shape[0])]
+    for li, (w, _b, act) in enumerate(layers):
+        if li > 0:
+            n_in = len(jac[0])
+            cols = [ref_affine(w, None, [row[i] for row in jac]) for i in range(n_in)]
+            jac = [[cols[i][k] for i in range(n_in)] for k in range(w.shape[0])]
+        d = [ref_activation_derivative(act, 1, zj) for zj in pre[li]]
+        jac = [[_raw_mul_iv(d[j], e) for e in row] for j, row in enumerate(jac)]
+    return [[_round_out(e) for e in row] for row in jac]
+
+
+def encloses_raw(fast_lo: float, fast_hi: float, ref: RawIv) -> bool:
+    """Whether ``[fast_lo, fast_hi]`` contains the raw interval (exact; NaN never does)."""
+    if math.isnan(fast_lo) or math.isnan(fast_hi):
+        return False
+    return bool(libmp.mpf_le(raw(fast_lo), ref[0]) and libmp.mpf_le(ref[1], raw(fast_hi)))
+
+
+def raw_str(iv: RawIv) -> str:
+    return f"[{libmp.to_str(iv[0], 20)}, {libmp.to_str(iv[1], 20)}]"
+
+
+def _mag_raw(iv: RawIv) -> Any:
+    return _max_raw(libmp.mpf_abs(iv[0]), libmp.mpf_abs(iv[1]))
+
+
+def _dot_point_iv(ws: list[Any], ivs: list[RawIv]) -> RawIv:
+    """The exact range of ``Σ wⱼ xⱼ`` for points ``wⱼ`` (raw) and intervals ``xⱼ``."""
+    lo = hi = libmp.fzero
+    for w, iv in zip(ws, ivs, strict=True):
+        a, b = _scaled(w, _is_neg(w), iv)
+        lo, hi = libmp.mpf_add(lo, a), libmp.mpf_add(hi, b)
+    return lo, hi
+
+
+def ref_taylor(layers: list[Layer], lo: Any, hi: Any, centre: Any) -> tuple[list[RawIv], RawIv]:
+    """The Taylor-1 gradient and mean-value value of ``abfcert.interval.taylor`` in exact
+    arithmetic, for a one-hidden-layer scalar network, the box ``[lo, hi]`` and the same
+    float ``centre`` c (with the exact radius ``r = max(c − lo, hi − c)``):
+
+        ∇B ∈ ∇B(c) ± |H(c)| r + Σⱼ Mⱼ ½ [min(σ‴(Zⱼ), 0), max(σ‴(Zⱼ), 0)] ρⱼ²,
+        B ∈ B(c) ± Σₖ mag(Gₖ) rₖ,
+
+    ``Mⱼᵢ = W2ⱼ W1ⱼᵢ``, ``H(c)ᵢₖ = Σⱼ σ″(zⱼ(c)) Mⱼᵢ W1ⱼₖ``, ``ρⱼ = Σₖ |W1ⱼₖ| rₖ``, ``Zⱼ`` the
+    exact IBP range of ``zⱼ`` over the box. A sound fast implementation only rounds this
+    outward, so it must contain it. Returns (gradient per input, value)."""
+    (w1, b1, act), (w2, b2, _out) = layers
+    m, n = w1.shape
+    c = [raw(float(v)) for v in centre]
+    r = [
+        _max_raw(libmp.mpf_sub(ci, raw(float(a))), libmp.mpf_sub(raw(float(b)), ci))
+        for ci, a, b in zip(c, lo, hi, strict=True)
+    ]
+    zc = ref_affine(w1, b1, [(ci, ci) for ci in c])
+    z_box = ref_affine(
+        w1, b1, [(raw(float(a)), raw(float(b))) for a, b in zip(lo, hi, strict=True)]
+    )
+    d1 = [ref_activation_derivative(act, 1, z) for z in zc]
+    d2 = [ref_activation_derivative(act, 2, z) for z in zc]
+    d3 = [ref_activation_derivative(act, 3, z) for z in z_box]
+    w1r = [[raw(float(w1[j, i])) for i in range(n)] for j in range(m)]
+    mr = [[libmp.mpf_mul(raw(float(w2[0, j])), w1r[j][i]) for i in range(n)] for j in range(m)]
+    rho = [
+        _dot_point_iv([libmp.mpf_abs(w) for w in w1r[j]], [(rk, rk) for rk in r])[1]
+        for j in range(m)
+    ]
+    half_rho2 = [libmp.mpf_shift(libmp.mpf_mul(p, p), -1) for p in rho]
+    rem_t = [
+        (
+            libmp.mpf_mul(_min_raw(d3[j][0], libmp.fzero), half_rho2[j]),
+            libmp.mpf_mul(_max_raw(d3[j][1], libmp.fzero), half_rho2[j]),
+        )
+        for j in range(m)
+    ]
+    grad: list[RawIv] = []
+    for i in range(n):
+        col = [mr[j][i] for j in range(m)]
+        g_c = _dot_point_iv(col, d1)
+        lin = libmp.fzero
+        for k in range(n):
+            h_ik = _dot_point_iv([libmp.mpf_mul(col[j], w1r[j][k]) for j in range(m)], d2)
+            lin = libmp.mpf_add(lin, libmp.mpf_mul(_mag_raw(h_ik), r[k]))
+        rem = _dot_point_iv(col, rem_t)
+        g_lo = libmp.mpf_add(libmp.mpf_sub(g_c[0], lin), rem[0])
+        g_hi = libmp.mpf_add(libmp.mpf_add(g_c[1], lin), rem[1])
+        grad.append(_round_out((g_lo, g_hi)))
+    b_c = ref_affine(w2, b2, [ref_activation(act, z) for z in zc])[0]
+    spread = libmp.fzero
+    for g, rk in zip(grad, r, strict=True):
+        spread = libmp.mpf_add(spread, libmp.mpf_mul(_mag_raw(g), rk))
+    value = _round_out((libmp.mpf_sub(b_c[0], spread), libmp.mpf_add(b_c[1], spread)))
+    return grad, value
+
+
+def ref_mean_value(
+    value_at_centre: RawIv, gradient: list[RawIv], lo: Any, hi: Any, centre: Any
+) -> RawIv:
+    """``B(c) ± Σₖ mag(Gₖ) rₖ`` for a gradient enclosure ``G`` over the box (the cheap
+    mean-value form of ``value_bounds_mean_value`` with ``G`` the IBP gradient)."""
+    spread = libmp.fzero
+    for g, cv, a, b in zip(gradient, centre, lo, hi, strict=True):
+        ci = raw(float(cv))
+        rk = _max_raw(libmp.mpf_sub(ci, raw(float(a))), libmp.mpf_sub(raw(float(b)), ci))
+        spread = libmp.mpf_add(spread, libmp.mpf_mul(_mag_raw(g), rk))
+    return _round_out(
+        (libmp.mpf_sub(value_at_centre[0], spread), libmp.mpf_add(value_at_centre[1], spread))
+    )

@@ -232,7 +232,7 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
         lie_worst[np.unique(pend[~over])] = np.inf  # refined cells: worst over the new leaves
         ch_lo, ch_hi, parent = ch_lo[real], ch_hi[real], parent[real]
         vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
-        crossing = (vb_lo <= 0) & (vb_hi >= 0)
+        crossing = ~((vb_hi < 0) | (vb_lo > 0))  # NaN bounds prove nothing: kept
         ch_lo, ch_hi, parent = ch_lo[crossing], ch_hi[crossing], parent[crossing]
         leaves += np.bincount(parent, minlength=n_c)
         clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight)
@@ -353,7 +353,7 @@ def _enclosure(
         _, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
         worst[np.unique(parent)] = -np.inf
         np.maximum.at(worst, parent, vb_hi)
-        keep = vb_hi >= 0
+        keep = ~(vb_hi < 0)  # NaN bounds prove nothing: kept
         pend, p_lo, p_hi = parent[keep], ch_lo[keep], ch_hi[keep]
         if pend.size == 0:
             break

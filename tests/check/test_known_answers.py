@@ -170,3 +170,23 @@ def test_gamma_condition_is_proved_inside_too() -> None:
     d["condition"] = {"kind": "gamma", "gamma": 0.05}
     pred = run(d).predicate
     assert pred.condition.interior_failures > 0 and pred.verdict.klass == "rejected"
+
+
+def test_overflowing_bounds_prove_nothing() -> None:
+    """Weights at the float limit overflow to inf/NaN inside the bounds: such bounds must prove
+    nothing (no vacuous certification, no enclosure or separation proof from NaN)."""
+    import warnings
+
+    from cases import stable
+    from property_tools import roots_in_certified_cells_are_sound
+
+    c = stable()
+    c["barrier"]["layers"][1]["weights"] = [[-1.5e308, -1.5e308]]
+    c["barrier"]["layers"][1]["bias"] = [1.5e308]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = run(c)
+    pred = res.predicate
+    # B overflows to −inf outside the disc of radius √2: nothing there is proved by NaN
+    assert pred.counts.certified_with_zero == 0 or roots_in_certified_cells_are_sound(res, seed=2)
+    assert pred.verdict.klass in ("barrier", "almost-barrier", "rejected")
