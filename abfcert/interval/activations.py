@@ -126,8 +126,14 @@ _PAD_D2 = 4.02 * _E + 2.0**-50
 _PAD_D3 = 2.0**-46
 
 
+def _finite(z: Interval) -> bool:
+    """Whether every bound is finite (then every fast-path result below is finite too)."""
+    return bool(np.isfinite(z.lo).all() and np.isfinite(z.hi).all())
+
+
 def _tanh_centre(z: Interval) -> Triple:
-    zm = np.clip(0.5 * z.lo + 0.5 * z.hi, z.lo, z.hi)
+    # zm need not lie in [lo, hi]: the half-width w covers [lo, hi] around any zm
+    zm = 0.5 * z.lo + 0.5 * z.hi
     w = np.maximum(zm - z.lo, z.hi - zm) * (1.0 + 2.0**-50)
     tm = np.tanh(zm)
     v = Interval(np.maximum(tm - (w + _E), -1.0), np.minimum(tm + (w + _E), 1.0))
@@ -137,6 +143,8 @@ def _tanh_centre(z: Interval) -> Triple:
     d2m = -2.0 * tm * d1m
     pad2 = 2.0 * w + _PAD_D2
     d2 = Interval(d2m - pad2, d2m + pad2)
+    if _finite(z):
+        return v, d1, d2
     return _finite_or_entire(v), _finite_or_entire(d1), _finite_or_entire(d2)
 
 
@@ -165,6 +173,8 @@ def _tanh_box(z: Interval) -> Triple:
     d3_hi = np.where(has_max, 2.0 / 3.0, np.maximum(pl, ph)) + _PAD_D3
     d3_lo = np.minimum(pl, ph) - _PAD_D3
     d3 = Interval(np.maximum(d3_lo, -2.0), np.minimum(d3_hi, 2.0 / 3.0 + _PAD_D3))
+    if not np.isnan(z.lo).any() and not np.isnan(z.hi).any():  # tanh(±inf) = ±1: all finite
+        return Interval(tl, th), d1, d3
     return _finite_or_entire(Interval(tl, th)), _finite_or_entire(d1), _finite_or_entire(d3)
 
 
@@ -247,7 +257,8 @@ def _relu_d1(z: Interval) -> Interval:
 
 
 def _sign_range(z: Interval) -> Interval:
-    return Interval(np.where(z.lo >= 0, 1.0, -1.0), np.where(z.hi <= 0, -1.0, 1.0))
+    # the (sub)derivative of |z|: ±1 away from 0, [−1, 1] on intervals that reach 0
+    return Interval(np.where(z.lo > 0, 1.0, -1.0), np.where(z.hi < 0, -1.0, 1.0))
 
 
 Triple = tuple[Interval, Interval, Interval]

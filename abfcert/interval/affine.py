@@ -89,10 +89,11 @@ def affine_bounds(layer: AffineLayer, lo: F64, hi: F64) -> tuple[F64, F64]:
     r = s @ layer.abs_t
     r += layer.beta
     out_lo = c - r
-    out_hi = c + r
-    # A non-finite input or an overflow makes the bounds meaningless: report "unknown".
-    bad = ~(np.isfinite(out_lo) & np.isfinite(out_hi))
-    if bad.any():
+    out_hi = np.add(c, r, out=c)
+    # A non-finite input or an overflow makes the bounds meaningless: report "unknown". (The
+    # sum of a row is finite iff all its entries are, unless it overflows: then check fully.)
+    if not np.isfinite(r.sum()) or not np.isfinite(out_hi.sum()):
+        bad = ~(np.isfinite(out_lo) & np.isfinite(out_hi))
         out_lo = np.where(bad, -np.inf, out_lo)
         out_hi = np.where(bad, np.inf, out_hi)
     return out_lo, out_hi
