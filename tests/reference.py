@@ -933,8 +933,9 @@ def ref_activation(name: str, z: RawIv) -> RawIv:
 
 
 def ref_activation_derivative(name: str, order: int, z: RawIv) -> RawIv:
-    """An enclosure of ``{σ⁽ᵒʳᵈᵉʳ⁾(x) : x ∈ z}`` (order 1, 2, 3). relu and abs use the
-    one-sided convention of the fast code (σ′ = 1 where z > 0, −1 for abs where z < 0)."""
+    """An enclosure of ``{σ⁽ᵒʳᵈᵉʳ⁾(x) : x ∈ z}`` (order 1, 2, 3). For relu and abs (order
+    1) at their kink this is the subdifferential: relu′ ∈ [0, 1], abs′ ∈ [−1, 1] on
+    intervals that reach 0."""
     lo, hi = z
     zero, one = libmp.fzero, libmp.fone
     if name == "identity":
@@ -945,11 +946,11 @@ def ref_activation_derivative(name: str, order: int, z: RawIv) -> RawIv:
         two = libmp.from_int(2)
         return (two, two) if order == 2 else (zero, zero)
     if name == "relu":
-        return (one if libmp.mpf_gt(lo, zero) else zero, one if libmp.mpf_gt(hi, zero) else zero)
+        return (one if libmp.mpf_gt(lo, zero) else zero, zero if libmp.mpf_lt(hi, zero) else one)
     if name == "abs":
         return (
-            one if libmp.mpf_ge(lo, zero) else libmp.fnone,
-            libmp.fnone if libmp.mpf_le(hi, zero) else one,
+            one if libmp.mpf_gt(lo, zero) else libmp.fnone,
+            libmp.fnone if libmp.mpf_lt(hi, zero) else one,
         )
     coefs, crits = _ACT_POLY[(name, order)]
     return _poly_range(coefs, crits, _monotone_raw(_MONOTONE_POINT[name], z))

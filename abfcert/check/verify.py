@@ -14,7 +14,7 @@ from abfcert import attest
 from abfcert.check.cells import UNDECIDED, VIOLATION, probe_point
 from abfcert.check.environment import environment, fingerprint
 from abfcert.check.settings import Settings
-from abfcert.errors import AbfcertError, InputError, VerificationError
+from abfcert.errors import InputError, VerificationError
 from abfcert.schema import certificate as cm
 from abfcert.schema import sha256_hex, validate
 
@@ -150,9 +150,16 @@ def arithmetic(pred: cm.Predicate) -> list[Finding]:
     return out
 
 
-def recheck(pred: cm.Predicate, candidate_bytes: bytes, *, workers: int = 1) -> list[Finding]:
+def recheck(
+    pred: cm.Predicate,
+    candidate_bytes: bytes,
+    *,
+    workers: int = 1,
+    transitions: bytes | None = None,
+) -> list[Finding]:
     """Re-run the check with the recorded settings; compare decisions and ε; re-prove the
-    recorded witnesses and zero points."""
+    recorded witnesses and zero points. A sampled-mode certificate is re-estimated from the
+    same transitions (their digest must match the certificate's)."""
     from abfcert.check.bounds import point_value_bounds
     from abfcert.check.grid import Grid
     from abfcert.check.run import check_candidate
@@ -176,7 +183,23 @@ def recheck(pred: cm.Predicate, candidate_bytes: bytes, *, workers: int = 1) -> 
     if float(st.tau).hex() != st.tau_hex:
         return [Finding("recheck: settings", False, "tau and tau_hex disagree")]
     out: list[Finding] = []
-    res = check_candidate(candidate_bytes, s)
+    if st.mode == "sampled":
+        if transitions is None:
+            raise InputError("--recheck of a sampled-mode certificate needs its --transitions")
+        from abfcert.check.sampled import check_sampled
+
+        recorded = pred.sampled.transitions_sha256 if pred.sampled else None
+        if sha256_hex(transitions) != recorded:
+            return [
+                Finding(
+                    "recheck: transitions",
+                    False,
+                    "the transitions' sha256 differs from the certificate's",
+                )
+            ]
+        res = check_sampled(candidate_bytes, transitions, s)
+    else:
+        res = check_candidate(candidate_bytes, s)
     p = res.problem
     # re-prove the recorded witnesses
     ws = pred.witnesses
@@ -281,6 +304,7 @@ def verify_certificate(
     pubkey: Ed25519PublicKey | None = None,
     do_recheck: bool = False,
     workers: int = 1,
+    transitions: bytes | None = None,
 ) -> VerifyReport:
     """All the checks; failures are findings (the report says which), bad input raises."""
     rep = VerifyReport()
@@ -316,7 +340,7 @@ def verify_certificate(
             raise InputError("--recheck needs the candidate (--candidate)")
         if rep.ok:
             try:
-                rep.findings += recheck(pred, candidate, workers=workers)
-            except AbfcertError as exc:
+                rep.findings += recheck(pred, candidate, workers=workers, transitions=transitions)
+            except VerificationError as exc:  # bad input (InputError) propagates: exit 2
                 rep.add("recheck", False, exc.one_line())
     return rep

@@ -256,8 +256,18 @@ def check(
     help="re-run the check and compare decisions, ε, witnesses and zero points",
 )
 @click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True)
+@click.option(
+    "--transitions",
+    type=click.Path(dir_okay=False),
+    help="sampled mode: the transitions the certificate was estimated from (for --recheck)",
+)
 def verify(
-    certificate: str, candidate: str | None, pubkey: str | None, recheck: bool, workers: int
+    certificate: str,
+    candidate: str | None,
+    pubkey: str | None,
+    recheck: bool,
+    workers: int,
+    transitions: str | None,
 ) -> None:
     """Audit a certificate: signature, schema, candidate hash, arithmetic [, re-check]."""
     from abfcert import attest
@@ -269,7 +279,10 @@ def verify(
     key = attest.load_public_key(pubkey) if pubkey else None
     if recheck and cand is None:
         raise InputError("--recheck needs --candidate")
-    rep = verify_certificate(env, candidate=cand, pubkey=key, do_recheck=recheck, workers=workers)
+    trans = read_bytes(transitions, what="transitions") if transitions else None
+    rep = verify_certificate(
+        env, candidate=cand, pubkey=key, do_recheck=recheck, workers=workers, transitions=trans
+    )
     for f in rep.findings:
         mark = "[green]ok[/green]  " if f.passed else "[red]FAIL[/red]"
         out.print(f"{mark} {f.name}: {f.detail}")

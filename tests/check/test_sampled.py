@@ -18,7 +18,12 @@ def _candidate(accel: float = 1.0) -> bytes:
     c = stable()
     c["mode"] = {
         "kind": "sampled",
-        "sampled": {"dt": 0.01, "jacobian_step": 0.001, "accel_bound": accel, "second_order_bound": 0.5},
+        "sampled": {
+            "dt": 0.01,
+            "jacobian_step": 0.001,
+            "accel_bound": accel,
+            "second_order_bound": 0.5,
+        },
     }
     return to_bytes(c)
 
@@ -83,3 +88,20 @@ def test_driver_refuses_queries_of_another_candidate(tmp_path) -> None:  # type:
     emit_queries(_candidate(), q)
     with pytest.raises(InputError, match="another candidate"):
         answer(_candidate(accel=2.0), q.read_bytes())
+
+
+def test_sampled_certificates_recheck_from_their_transitions(answered) -> None:  # type: ignore[no-untyped-def]
+    from abfcert import attest
+    from abfcert.check.verify import verify_certificate
+
+    cand, ts = answered
+    data = json.dumps(ts).encode()
+    res = check_sampled(cand, data, Settings(workers=1))
+    env = attest.sign(res.statement, attest.load_private_key(attest.example_private_key_path()))
+    rep = verify_certificate(env, candidate=cand, do_recheck=True, transitions=data)
+    assert rep.ok, [f for f in rep.findings if not f.passed]
+    with pytest.raises(InputError, match="transitions"):
+        verify_certificate(env, candidate=cand, do_recheck=True)
+    other = json.dumps(dict(ts, source="changed")).encode()
+    rep = verify_certificate(env, candidate=cand, do_recheck=True, transitions=other)
+    assert not rep.ok
