@@ -31,8 +31,8 @@ from abfcert.interval.mlp import (
     build_network,
     forward_point,
     gradient_point,
-    jacobian_from_preactivations,
     preactivation_bounds,
+    value_and_jacobian_bounds,
 )
 from abfcert.interval.taylor import (
     TaylorModel,
@@ -75,11 +75,9 @@ def grid_boxes(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def ibp_pass(barrier, ctrl, lo, hi):  # type: ignore[no-untyped-def]
-    pre = preactivation_bounds(barrier, lo, hi)
-    g = jacobian_from_preactivations(barrier, pre)
-    z = pre[-1]
+    b_lo, b_hi, g_lo, g_hi = value_and_jacobian_bounds(barrier, lo, hi)
     c = preactivation_bounds(ctrl, lo, hi)[-1]
-    return z[0], z[1], g[0][:, 0], g[1][:, 0], c[0], c[1]
+    return b_lo, b_hi, g_lo[:, 0], g_hi[:, 0], c[0], c[1]
 
 
 def naive_pass(barrier, ctrl, lo, hi):  # type: ignore[no-untyped-def]

@@ -24,7 +24,7 @@ from abfcert.interval.mlp import (
     Network,
     build_network,
     forward_point,
-    jacobian_bounds,
+    value_and_jacobian_bounds,
     value_bounds,
 )
 from abfcert.interval.rounding import F64
@@ -164,9 +164,8 @@ class BarrierModel:
         self, lo: F64, hi: F64, *, tight: bool = True
     ) -> tuple[F64, F64, F64, F64]:
         n_lo, n_hi = self.normaliser.boxes(lo, hi)
-        v_lo, v_hi = value_bounds(self.net, n_lo, n_hi)
+        v_lo, v_hi, g_lo, g_hi = value_and_jacobian_bounds(self.net, n_lo, n_hi)
         v_lo, v_hi = v_lo[:, 0], v_hi[:, 0]
-        g_lo, g_hi = jacobian_bounds(self.net, n_lo, n_hi)
         g_lo, g_hi = g_lo[:, 0, :], g_hi[:, 0, :]
         if tight and self.taylor is not None:
             t_lo, t_hi, tg_lo, tg_hi = value_and_gradient_bounds(self.taylor, n_lo, n_hi)

@@ -120,10 +120,30 @@ def tanh_d3(z: Interval) -> Interval:
 #  * −2t(1 − t²) has |d/dt| ≤ 4.01 and float error ≤ 4u;
 #  * −2 + 8q − 6q² on q ∈ [0, 1] has |d/dq| ≤ 8 and float error ≤ 32u, q itself ± u.
 # Over z the derivatives are Lipschitz: |tanh′| ≤ 1, |tanh″| ≤ 0.77, |tanh‴| ≤ 2.
-_E = 2.0**-44 + 2.0**-900
+_E = 2.0**-44 + 2.0**-52
+"""Library tanh error (``TRANSCENDENTAL_REL``·|t| + FLOOR, |t| ≤ 1) plus the rounding of the
+subtraction ``t − E`` itself (≤ 2⁻⁵³ for |t| ≤ 1): a lower bound ``fl(t − E)`` stays ≤ tanh."""
 _PAD_D1 = 2.02 * _E + 2.0**-51
 _PAD_D2 = 4.02 * _E + 2.0**-50
 _PAD_D3 = 2.0**-46
+
+
+def _tanh_value(z: Interval) -> Interval:
+    """tanh over z from two library calls, padded by the absolute slack E (|tanh| ≤ 1)."""
+    return Interval(np.maximum(np.tanh(z.lo) - _E, -1.0), np.minimum(np.tanh(z.hi) + _E, 1.0))
+
+
+def _tanh_d1_from_value(t: Interval) -> Interval:
+    """tanh′ = 1 − t² from an enclosure t of tanh(z): even, decreasing in |t|."""
+    big = np.maximum(-t.lo, t.hi)
+    small = np.maximum(np.maximum(t.lo, -t.hi), 0.0)
+    return Interval(
+        np.maximum(1.0 - big * big - _PAD_D1, 0.0), np.minimum(1.0 - small * small + _PAD_D1, 1.0)
+    )
+
+
+def _tanh_d1(z: Interval) -> Interval:
+    return _tanh_d1_from_value(_tanh_value(z))
 
 
 def _finite(z: Interval) -> bool:
@@ -244,7 +264,11 @@ def _square_value(z: Interval) -> Interval:
 
 
 def _square_d1(z: Interval) -> Interval:
-    return Interval(2.0 * z.lo, 2.0 * z.hi)  # exact scaling by 2 (overflow gives ±inf: fine)
+    # exact scaling by 2; an overflowed lower (upper) bound is replaced by the largest
+    # (smallest) float, which still bounds the true 2z
+    big = float(np.finfo(np.float64).max)
+    lo, hi = 2.0 * z.lo, 2.0 * z.hi
+    return Interval(np.where(lo == np.inf, big, lo), np.where(hi == -np.inf, -big, hi))
 
 
 def _const2(z: Interval) -> Interval:
@@ -253,7 +277,8 @@ def _const2(z: Interval) -> Interval:
 
 def _relu_d1(z: Interval) -> Interval:
     # derivative (a.e.); only used for controllers' IBP Jacobians, never in proofs of C¹ maps
-    return Interval(np.where(z.lo > 0, 1.0, 0.0), np.where(z.hi > 0, 1.0, 0.0))
+    # the subdifferential [0, 1] wherever the interval reaches the kink at 0
+    return Interval(np.where(z.lo > 0, 1.0, 0.0), np.where(z.hi >= 0, 1.0, 0.0))
 
 
 def _sign_range(z: Interval) -> Interval:
@@ -280,6 +305,8 @@ class Activation:
     point: Callable[[F64], F64]
     fast_centre: Callable[[Interval], Triple] | None = None
     fast_box: Callable[[Interval], Triple] | None = None
+    d1_from_value: Callable[[Interval], Interval] | None = None
+    """σ′ from an enclosure of σ(z) (tanh: 1 − σ²), saving the library calls."""
 
     def centre(self, z: Interval) -> Triple:
         if self.fast_centre is not None:
@@ -304,7 +331,15 @@ def _np_sigmoid(x: F64) -> F64:
 
 ACTIVATIONS: dict[str, Activation] = {
     "tanh": Activation(
-        "tanh", ev.tanh, tanh_d1, tanh_d2, tanh_d3, np.tanh, _tanh_centre, _tanh_box
+        "tanh",
+        _tanh_value,
+        _tanh_d1,
+        tanh_d2,
+        tanh_d3,
+        np.tanh,
+        _tanh_centre,
+        _tanh_box,
+        _tanh_d1_from_value,
     ),
     "sigmoid": Activation("sigmoid", ev.sigmoid, sigmoid_d1, sigmoid_d2, sigmoid_d3, _np_sigmoid),
     "softplus": Activation(

@@ -108,16 +108,27 @@ def gradient_point(net: Network, x: F64) -> F64:
     return jac
 
 
+def forward_bounds(net: Network, lo: F64, hi: F64) -> list[tuple[Interval, Interval]]:
+    """IBP bounds of every layer's pre-activation ``z_l`` and output ``h_l`` over the boxes."""
+    out = []
+    h = Interval(lo, hi)
+    for layer in net.layers:
+        z = Interval(*affine_bounds(layer.affine, h.lo, h.hi))
+        h = layer.activation.value(z)
+        out.append((z, h))
+    return out
+
+
 def preactivation_bounds(net: Network, lo: F64, hi: F64) -> list[tuple[F64, F64]]:
     """IBP bounds of every ``z_l`` over the boxes (the last entry is the output layer)."""
-    out = []
-    h_lo, h_hi = lo, hi
-    for layer in net.layers:
-        z_lo, z_hi = affine_bounds(layer.affine, h_lo, h_hi)
-        out.append((z_lo, z_hi))
-        h = layer.activation.value(Interval(z_lo, z_hi))
-        h_lo, h_hi = h.lo, h.hi
-    return out
+    return [(z.lo, z.hi) for z, _ in forward_bounds(net, lo, hi)]
+
+
+def _d1(layer: Dense, z: Interval, h: Interval | None) -> Interval:
+    act = layer.activation
+    if h is not None and act.d1_from_value is not None:
+        return act.d1_from_value(h)
+    return act.d1(z)
 
 
 def value_bounds(net: Network, lo: F64, hi: F64) -> tuple[F64, F64]:
@@ -129,14 +140,27 @@ def value_bounds(net: Network, lo: F64, hi: F64) -> tuple[F64, F64]:
 
 def jacobian_bounds(net: Network, lo: F64, hi: F64) -> tuple[F64, F64]:
     """IBP bounds of the Jacobian ∂out/∂x over the boxes, shape (N, out, in)."""
-    pre = preactivation_bounds(net, lo, hi)
-    return jacobian_from_preactivations(net, pre)
+    fwd = forward_bounds(net, lo, hi)
+    return jacobian_from_preactivations(net, [(z.lo, z.hi) for z, _ in fwd], [h for _, h in fwd])
 
 
-def jacobian_from_preactivations(net: Network, pre: Sequence[tuple[F64, F64]]) -> tuple[F64, F64]:
+def value_and_jacobian_bounds(net: Network, lo: F64, hi: F64) -> tuple[F64, F64, F64, F64]:
+    """IBP value (N, out) and Jacobian (N, out, in) bounds from one forward pass."""
+    fwd = forward_bounds(net, lo, hi)
+    pre = [(z.lo, z.hi) for z, _ in fwd]
+    j_lo, j_hi = jacobian_from_preactivations(net, pre, [h for _, h in fwd])
+    return fwd[-1][1].lo, fwd[-1][1].hi, j_lo, j_hi
+
+
+def jacobian_from_preactivations(
+    net: Network,
+    pre: Sequence[tuple[F64, F64]],
+    post: Sequence[Interval] | None = None,
+) -> tuple[F64, F64]:
     n_rows = pre[0][0].shape[0]
+    posts: Sequence[Interval | None] = post if post is not None else [None] * len(pre)
     if net.grad_layer is not None:
-        d = net.layers[0].activation.d1(Interval(*pre[0]))
+        d = _d1(net.layers[0], Interval(*pre[0]), posts[0])
         g_lo, g_hi = affine_bounds(net.grad_layer, d.lo, d.hi)
         return g_lo[:, None, :], g_hi[:, None, :]
     # general forward mode; J_{z_1} = W_1 exactly
@@ -145,7 +169,7 @@ def jacobian_from_preactivations(net: Network, pre: Sequence[tuple[F64, F64]]) -
     for li, layer in enumerate(net.layers):
         if li > 0:
             j = _linear_times_interval_matrix(layer.linear, j)
-        d = layer.activation.d1(Interval(*pre[li]))
+        d = _d1(layer, Interval(*pre[li]), posts[li])
         j = mul(Interval(d.lo[:, :, None], d.hi[:, :, None]), j)
     return j.lo, j.hi
 

@@ -119,7 +119,7 @@ def value_and_gradient_bounds(model: TaylorModel, lo: F64, hi: F64) -> tuple[F64
     return v_lo, v_hi, g_lo, g_hi
 
 
-_TANH_E = 2.0**-44 + 2.0**-900  # library tanh error bound (see rounding.TRANSCENDENTAL_REL)
+_TANH_E = 2.0**-44 + 2.0**-52  # library tanh error bound (see activations._E)
 _PAD_CENTRE = _TANH_E + 2.0**-50
 _PAD_D1 = 2.01 * _TANH_E + 2.0**-51
 
