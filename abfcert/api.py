@@ -30,7 +30,7 @@ def build_settings(
     require: tuple[str, str] | None = None,
     mode: str | None = None,
     tau: float | None = None,
-    chunk_size: int = 4096,
+    chunk_size: int = 0,
     near_boundary_only: bool = False,
 ) -> Settings:
     return Settings(

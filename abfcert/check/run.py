@@ -121,6 +121,15 @@ def _merge(parts: list[ChunkResult], d: int) -> ChunkResult:
     )
 
 
+def auto_chunk(grid: Grid, target: int = 16_384) -> int:
+    """A chunk of whole slabs of the coarsest classification blocks along the first dimension
+    (so no block is bounded twice by neighbouring chunks), of about ``target`` cells."""
+    from abfcert.check.cells import BLOCK_LEVELS
+
+    slab = min(BLOCK_LEVELS[0], grid.shape[0]) * int(np.prod(grid.shape[1:]))
+    return slab * max(1, target // slab)
+
+
 def run_cells(
     candidate_bytes: bytes,
     problem: Problem,
@@ -129,7 +138,7 @@ def run_cells(
     progress: Progress | None = None,
 ) -> ChunkResult:
     total = grid.n_cells
-    chunk = max(1, int(s.chunk_size))
+    chunk = int(s.chunk_size) if s.chunk_size > 0 else auto_chunk(grid)
     bounds = [(a, min(a + chunk, total)) for a in range(0, total, chunk)]
     parts: list[ChunkResult] = []
     done = 0

@@ -36,7 +36,7 @@ class Settings:
     witness_depth: int = 12
     max_leaves_per_cell: int = 4096
     tight: bool = True  # a test-only switch: False uses plain IBP everywhere
-    chunk_size: int = 4096
+    chunk_size: int = 0  # cells per chunk; 0: automatic, aligned to the classification blocks
     workers: int = field(default_factory=default_workers)
     near_boundary_only: bool = False  # the learner's quick loop: no refinement, no extras
     search: bool = True  # False in `verify --recheck`: recorded witnesses are re-proved instead

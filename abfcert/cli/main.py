@@ -157,7 +157,12 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     default=None,
     help="certification margin τ ≥ 0 [default: 1e-9]",
 )
-@click.option("--chunk-size", type=click.IntRange(1, 1_000_000), default=4096, show_default=True)
+@click.option(
+    "--chunk-size",
+    type=click.IntRange(0, 10_000_000),
+    default=0,
+    help="cells per chunk (results never depend on it) [default: automatic]",
+)
 @click.option(
     "--transitions",
     type=click.Path(dir_okay=False),
