@@ -69,8 +69,10 @@ def proven_zeros(p: Problem, lo: F64, hi: F64) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int16)
     pts = _probe_points(lo, hi).reshape(-1, d)
     k = 1 + (1 << d)
-    # neighbouring cells share corners: bound every distinct point once
-    uniq, inv = np.unique(pts, axis=0, return_inverse=True)
+    # neighbouring cells share corners: bound every distinct point once (rows compared as bytes)
+    rows = np.ascontiguousarray(pts).view(np.dtype((np.void, pts.dtype.itemsize * d))).ravel()
+    _, first, inv = np.unique(rows, return_index=True, return_inverse=True)
+    uniq = pts[first]
     u_lo, u_hi = point_value_bounds(p, uniq)
     inv = inv.reshape(-1)
     v_lo, v_hi = u_lo[inv].reshape(n, k), u_hi[inv].reshape(n, k)
@@ -137,7 +139,9 @@ def classify(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> tuple[np
         if (size <= 1).all():
             continue
         start = (multi[todo] // size) * size
-        keys, inv = np.unique(start, axis=0, return_inverse=True)
+        flat_start = np.ravel_multi_index(tuple(start.T), grid.shape)
+        uniq, inv = np.unique(flat_start, return_inverse=True)
+        keys = np.stack(np.unravel_index(uniq, grid.shape), axis=1)
         inv = inv.reshape(-1)
         stop = np.minimum(keys + size, shape)
         k_lo = np.stack([grid.edges[i][keys[:, i]] for i in range(grid.n_dims)], axis=1)
