@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from abfcert.check.bisect import prove_by_bisection
 from abfcert.check.bounds import LeafBounds, leaf_bounds, point_value_bounds, value_bounds
 from abfcert.check.grid import Grid, split, split_mask
 from abfcert.check.problem import Problem
@@ -70,8 +71,8 @@ def proven_zeros(p: Problem, lo: F64, hi: F64) -> tuple[np.ndarray, np.ndarray]:
     pts = _probe_points(lo, hi).reshape(-1, d)
     k = 1 + (1 << d)
     # neighbouring cells share corners: bound every distinct point once (rows compared as bytes)
-    rows = np.ascontiguousarray(pts).view(np.dtype((np.void, pts.dtype.itemsize * d))).ravel()
-    _, first, inv = np.unique(rows, return_index=True, return_inverse=True)
+    keys = np.ascontiguousarray(pts).view(np.dtype((np.void, pts.dtype.itemsize * d))).ravel()
+    _, first, inv = np.unique(keys, return_index=True, return_inverse=True)
     uniq = pts[first]
     u_lo, u_hi = point_value_bounds(p, uniq)
     inv = inv.reshape(-1)
@@ -178,19 +179,11 @@ def interior_failures(
     if p.gamma is None or cells.size == 0:
         return 0, np.empty(0, dtype=np.int64)
     lo, hi = grid.boxes(cells)
-    owner = np.arange(cells.size)
-    for level in range(s.depth + 1):
-        lb = leaf_bounds(p, lo, hi, tight=s.tight)
-        bad = ~certifies(p, lb, s.tau)
-        if not bad.any() or level == s.depth:
-            owner = owner[bad]
-            break
-        c_lo, c_hi, _ = split(lo[bad], hi[bad])
-        k = c_lo.shape[0] // int(bad.sum())
-        c_owner = np.repeat(owner[bad], k)
-        real = split_mask(c_lo, c_hi)
-        owner, lo, hi = c_owner[real], c_lo[real], c_hi[real]
-    failed = np.unique(owner)
+
+    def holds(a: F64, b: F64) -> tuple[np.ndarray, None]:
+        return certifies(p, leaf_bounds(p, a, b, tight=s.tight), s.tau), None
+
+    failed = prove_by_bisection(lo, hi, holds, depth=s.depth).failed
     return int(failed.size), cells[failed[:100]]
 
 
@@ -339,27 +332,13 @@ def _enclosure(
 ) -> tuple[np.ndarray, F64]:
     """Cells touching ∂D without a proof of ``B_U < 0`` (after refinement), and their worst
     upper bound."""
-    touching = grid.touches_boundary(index) & (status != OUTSIDE)
-    rows = np.nonzero(touching)[0]
-    if rows.size == 0:
-        return np.empty(0, dtype=np.int64), np.empty(0)
-    pend = np.arange(rows.size)
-    p_lo, p_hi = grid.boxes(index[rows])
-    worst = np.full(rows.size, -np.inf)
-    _, b_hi0 = value_bounds(p, p_lo, p_hi, tight=s.tight)
-    np.maximum.at(worst, pend, b_hi0)
-    for _ in range(s.depth):
-        ch_lo, ch_hi, _ = split(p_lo, p_hi)
-        k = ch_lo.shape[0] // pend.size
-        parent = np.repeat(pend, k)
-        real = split_mask(ch_lo, ch_hi)
-        ch_lo, ch_hi, parent = ch_lo[real], ch_hi[real], parent[real]
-        _, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
-        worst[np.unique(parent)] = -np.inf
-        np.maximum.at(worst, parent, vb_hi)
-        keep = ~(vb_hi < 0)  # NaN bounds prove nothing: kept
-        pend, p_lo, p_hi = parent[keep], ch_lo[keep], ch_hi[keep]
-        if pend.size == 0:
-            break
-    failed = np.unique(pend)
-    return index[rows[failed]], worst[failed]
+    rows = np.nonzero(grid.touches_boundary(index) & (status != OUTSIDE))[0]
+    lo, hi = grid.boxes(index[rows])
+
+    def negative(a: F64, b: F64) -> tuple[np.ndarray, F64]:
+        _, b_hi = value_bounds(p, a, b, tight=s.tight)
+        return b_hi < 0, b_hi
+
+    proof = prove_by_bisection(lo, hi, negative, depth=s.depth, worst="max")
+    assert proof.worst is not None
+    return index[rows[proof.failed]], proof.worst[proof.failed]

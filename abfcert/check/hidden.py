@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from abfcert.check.bisect import prove_by_bisection
 from abfcert.check.bounds import control_bounds, f_bounds, variable_boxes
-from abfcert.check.grid import Grid, split, split_mask
+from abfcert.check.grid import Grid
 from abfcert.check.problem import Problem
 from abfcert.check.settings import Settings
 from abfcert.interval.batching import map_fixed_batches
@@ -55,23 +56,12 @@ def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> Hidd
     failed = 0
     for k in range(len(p.hidden)):
         for upper in (False, True):
-            lo, hi = base_lo, base_hi
-            owner = np.arange(cells.size)
+
+            def inward(a: F64, b: F64, k: int = k, upper: bool = upper) -> tuple[np.ndarray, None]:
+                return np.asarray(_face_margin(p, a, b, k, upper, s.tight) > 0), None
+
             faces += cells.size
-            for level in range(s.depth + 1):
-                if owner.size == 0:
-                    break
-                margin = _face_margin(p, lo, hi, k, upper, s.tight)
-                bad = np.asarray(~(margin > 0))
-                if not bad.any() or level == s.depth:
-                    owner = owner[bad]
-                    break
-                c_lo, c_hi, _ = split(lo[bad], hi[bad])
-                m = c_lo.shape[0] // int(bad.sum())
-                c_owner = np.repeat(owner[bad], m)
-                real = split_mask(c_lo, c_hi)
-                owner, lo, hi = c_owner[real], c_lo[real], c_hi[real]
-            failed += np.unique(owner).size
+            failed += prove_by_bisection(base_lo, base_hi, inward, depth=s.depth).failed.size
     return HiddenResult(failed == 0, faces, failed)
 
 

@@ -637,10 +637,11 @@ def _hidden_record(cand: Candidate, p: Problem, res) -> tuple[cm.Hidden, list[st
     assumption = None
     unproved = []
     if not res.proved:
-        if share is None:
-            seen = "no recorded full states to compare"
-        else:
-            seen = f"{100 * share:.2f} % of recorded states lie outside H"
+        seen = (
+            "no recorded full states to compare"
+            if share is None
+            else f"{100 * share:.2f} % of recorded states lie outside H"
+        )
         assumption = f"assumes the hidden states stay in H (not proved; {seen})"
         unproved.append(assumption)
     box = cm.Box(lo=list(cand.hidden.lo), hi=list(cand.hidden.hi))

@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from abfcert.check.bisect import prove_by_bisection
 from abfcert.check.bounds import value_bounds
-from abfcert.check.grid import Grid, split, split_mask
+from abfcert.check.grid import Grid
 from abfcert.check.problem import Problem
 from abfcert.check.settings import Settings
 from abfcert.interval.rounding import F64
@@ -58,31 +59,16 @@ def check_box(
     lo, hi = grid.boxes(cells)
     lo = np.maximum(lo, np.array(blo))  # the exact intersection (max/min of floats are exact)
     hi = np.minimum(hi, np.array(bhi))
-    owner = np.arange(cells.size)
-    worst = np.full(cells.size, -np.inf if unsafe else np.inf)
-    for level in range(s.depth + 1):
-        if owner.size == 0:
-            break
-        v_lo, v_hi = value_bounds(p, lo, hi, tight=s.tight)
-        ok = v_hi < 0 if unsafe else v_lo >= 0
-        bound = v_hi if unsafe else v_lo
-        touched = np.unique(owner)
-        worst[touched] = -np.inf if unsafe else np.inf
-        if unsafe:
-            np.maximum.at(worst, owner, bound)
-        else:
-            np.minimum.at(worst, owner, bound)
-        bad = ~ok
-        if not bad.any() or level == s.depth:
-            owner, lo, hi = owner[bad], lo[bad], hi[bad]
-            break
-        c_lo, c_hi, _ = split(lo[bad], hi[bad])
-        k = c_lo.shape[0] // int(bad.sum())
-        c_owner = np.repeat(owner[bad], k)
-        real = split_mask(c_lo, c_hi)
-        owner, lo, hi = c_owner[real], c_lo[real], c_hi[real]
-    failed = np.unique(owner).size
-    w = float(worst.max() if unsafe else worst.min()) if cells.size else None
+
+    def sign_holds(a: F64, b: F64) -> tuple[np.ndarray, F64]:
+        v_lo, v_hi = value_bounds(p, a, b, tight=s.tight)
+        return (v_hi < 0, v_hi) if unsafe else (v_lo >= 0, v_lo)
+
+    proof = prove_by_bisection(lo, hi, sign_holds, depth=s.depth, worst="max" if unsafe else "min")
+    failed = proof.failed.size
+    w = None
+    if cells.size and proof.worst is not None:
+        w = float(proof.worst.max() if unsafe else proof.worst.min())
     return BoxResult(index, int(all_cells.size), failed == 0, int(failed), w)
 
 
