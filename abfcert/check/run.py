@@ -439,7 +439,8 @@ def _assemble(
         volume_share_upper=(n[INSIDE] + boundary) / total,
         volume_share_estimate=(n[INSIDE] + 0.5 * boundary) / total,
     )
-    touching = int(grid.touches_boundary(np.arange(total)).sum()) if total <= 50_000_000 else 0
+    interior = int(np.prod([max(n - 2, 0) for n in grid.shape]))
+    touching = total - interior  # cells with an index at 0 or n − 1 in some dimension
     enclosure = cm.Enclosure(
         rule="B_U < 0 proved on every cell touching the domain boundary",
         proved=cells.enclosure_failed.size == 0,
