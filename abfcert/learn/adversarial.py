@@ -1,0 +1,390 @@
+"""Stages 2–5: data, barrier training and the adversarial loop against the checker.
+
+Round 0 trains the barrier from scratch on ``X_s`` (rollouts) and ``X_u`` (kNN); every round
+then exports the candidate, runs the quick check (the checker's interval algorithm on the cells
+near B = 0, no refinement), takes the uncertified cells' centres as counterexamples, relabels
+them by kNN majority, adds them (safe ones with their transitions) and retrains from the
+current weights. The loop stops when the number of uncertified cells has not decreased for
+``patience`` rounds (or after ``max_rounds``); the round with the smallest per-class ε (plus
+the share of sign failures) is kept and gets one full check (refinement, witness search) at
+the end.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from abfcert.errors import InputError
+from abfcert.learn import candidate as cbuild
+from abfcert.learn.barrier import LossWeights, TrainingSet, make_net, train
+from abfcert.learn.export import barrier_block
+from abfcert.learn.instance import KINEMATIC, Instance
+from abfcert.learn.knn import relabel, sample_unsafe
+from abfcert.learn.policy import SPEED_CAP_SHARE, controller, speed_cap_signs, versions
+from abfcert.learn.progress import bar, say
+from abfcert.learn.quickcheck import QuickChecker
+from abfcert.learn.runfolder import RunFolder
+from abfcert.learn.sampling import SafeConfig, holdout_states, safe_states, successors
+
+
+@dataclass(frozen=True)
+class BarrierConfig:
+    seed: int = 0
+    safe: SafeConfig = field(default_factory=SafeConfig)
+    n_unsafe: int = 10_000
+    knn_k: int = 10
+    knn_m: int = 4000
+    anchors: int = 2000
+    weights: LossWeights = field(default_factory=LossWeights)
+    hidden: int = 256
+    first_steps: int = 2000
+    round_steps: int = 300
+    lr: float = 3e-3
+    round_lr: float = 1e-3
+    batch: int = 2048
+    max_rounds: int = 50
+    patience: int = 5
+    max_counterexamples: int = 2000
+    workers: int = 2
+    final_depth: int = 2
+    speed_check: bool = True
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @staticmethod
+    def from_json(d: dict[str, Any]) -> BarrierConfig:
+        d = dict(d)
+        safe = SafeConfig(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("safe").items()}
+        )
+        w = LossWeights(**d.pop("weights"))
+        return BarrierConfig(safe=safe, weights=w, **d)
+
+
+def _face_points(rng: np.random.Generator, instance: Instance, n: int) -> np.ndarray:
+    """Uniform points on the faces of the domain (B < 0 there is the enclosure rule)."""
+    x = rng.uniform(instance.lo, instance.hi, size=(n, 3))
+    axis = rng.integers(0, 3, size=n)
+    side = rng.integers(0, 2, size=n)
+    x[np.arange(n), axis] = np.where(side == 1, instance.hi[axis], instance.lo[axis])
+    return x
+
+
+def _unsafe_box_points(rng: np.random.Generator, instance: Instance, n: int) -> np.ndarray:
+    """Uniform points in the two unsafe boxes |d_e| ≥ 2.5 (B < 0 there is separation)."""
+    x = rng.uniform(instance.lo, instance.hi, size=(n, 3))
+    x[:, 0] = rng.uniform(instance.unsafe_d, instance.hi[0], size=n) * rng.choice(
+        [-1.0, 1.0], size=n
+    )
+    return x
+
+
+def sign_boxes(
+    instance: Instance,
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[tuple[np.ndarray, np.ndarray]]]:
+    """The unsafe and initial boxes as full (lo, hi) vectors over the domain."""
+    lo, hi = instance.lo, instance.hi
+    right = (np.array([instance.unsafe_d, lo[1], lo[2]]), hi.copy())
+    left = (lo.copy(), np.array([-instance.unsafe_d, hi[1], hi[2]]))
+    return [right, left], [(np.array(instance.initial_lo), np.array(instance.initial_hi))]
+
+
+def prepare_data(
+    cfg: BarrierConfig, instance: Instance, block: dict[str, Any], rng: np.random.Generator
+) -> tuple[TrainingSet, np.ndarray, dict[str, Any]]:
+    """X_s (with successors), X_u by kNN, plus anchors: initial-set states (safe, with
+    successors) and domain-face states (unsafe); and the held-out safe rollout states."""
+    pol = controller(block, instance)
+    t0 = time.perf_counter()
+    xs, stats = safe_states(rng, instance, pol, cfg.safe)
+    t1 = time.perf_counter()
+    xu, knn_rounds = sample_unsafe(
+        rng, xs, instance.lo, instance.hi, cfg.n_unsafe, m=cfg.knn_m, k=cfg.knn_k
+    )
+    t2 = time.perf_counter()
+    init = rng.uniform(instance.initial_lo, instance.initial_hi, size=(cfg.anchors, 3))
+    faces = _face_points(rng, instance, cfg.anchors)
+    boxes = _unsafe_box_points(rng, instance, cfg.anchors)
+    safe = np.concatenate([xs, init])
+    ts = TrainingSet(
+        safe, successors(instance, pol, safe), np.concatenate([xu, faces, boxes]), instance.dt
+    )
+    holdout, holdout_failed = holdout_states(rng, instance, pol, cfg.safe)
+    t3 = time.perf_counter()
+    stats |= {
+        "n_safe_rollout_states": int(xs.shape[0]),
+        "n_unsafe_knn": int(xu.shape[0]),
+        "knn_rounds": knn_rounds,
+        "anchors_initial": cfg.anchors,
+        "anchors_faces": cfg.anchors,
+        "anchors_unsafe_boxes": cfg.anchors,
+        "holdout_states": int(holdout.shape[0]),
+        "holdout_failed_rollouts": holdout_failed,
+        "seconds_safe_rollouts": round(t1 - t0, 2),
+        "seconds_knn": round(t2 - t1, 2),
+        "seconds_transitions_holdout": round(t3 - t2, 2),
+    }
+    return ts, holdout, stats
+
+
+def _load_net(net: Any, block: dict[str, Any]) -> None:
+    import torch
+
+    with torch.no_grad():
+        net.hidden.weight.copy_(torch.tensor(block["layers"][0]["weights"]))
+        net.hidden.bias.copy_(torch.tensor(block["layers"][0]["bias"]))
+        net.out.weight.copy_(torch.tensor(block["layers"][1]["weights"]))
+        net.out.bias.copy_(torch.tensor(block["layers"][1]["bias"]))
+
+
+@dataclass
+class BarrierRun:
+    candidate: dict[str, Any]
+    data: bytes
+    best_round: int
+    rounds: list[dict[str, Any]]
+    stage_seconds: dict[str, float]
+    final: Any  # abfcert.api.Certificate of the final full check (or None)
+    prepare_stats: dict[str, Any]
+
+
+def run_barrier(
+    cfg: BarrierConfig,
+    block: dict[str, Any],
+    run: RunFolder,
+    *,
+    instance: Instance = KINEMATIC,
+    resume: bool = False,
+    final_check: bool = True,
+    show_progress: bool = True,
+    name: str = "kinematic-sac-barrier",
+    command: str = "",
+) -> BarrierRun:
+    """The barrier pipeline on a fixed policy; every round's candidate is kept in ``run``."""
+    import torch
+
+    torch.set_num_threads(1)
+    stages: dict[str, float] = {}
+    if cfg.speed_check:
+        caps = speed_cap_signs(block, instance)
+        worst = min(caps["accel_positive_at_v_min"], caps["accel_negative_at_v_max"])
+        say(
+            f"speed caps: a > 0 on {caps['accel_positive_at_v_min']:.1%} of v = {instance.domain_lo[2]:g}, "
+            f"a < 0 on {caps['accel_negative_at_v_max']:.1%} of v = {instance.domain_hi[2]:g}"
+        )
+        if worst < SPEED_CAP_SHARE:
+            raise InputError(
+                "the policy's acceleration does not point back into the domain on the speed-cap "
+                "planes, so no barrier can close in v (retrain the policy, or pass --no-speed-check)"
+            )
+    policy_hash = hashlib.sha256(json.dumps(block, sort_keys=True).encode()).hexdigest()
+    rng = np.random.default_rng(cfg.seed)
+    t = time.perf_counter()
+    if resume and run.has("data.npz"):
+        old = run.read_json("config.json")
+        if old.get("policy_sha256") != policy_hash:
+            raise InputError(f"{run.path} was made with another policy; use a new --run-dir")
+        arr = run.load_arrays("data.npz")
+        ts = TrainingSet(arr["safe"], arr["successors"], arr["unsafe"], float(arr["dt"]))
+        holdout = arr["holdout"]
+        prep = old.get("prepare", {})
+    else:
+        say("sampling: safe rollouts, kNN unsafe states, transitions, held-out rollouts")
+        ts, holdout, prep = prepare_data(cfg, instance, block, rng)
+        run.write_json(
+            "config.json",
+            {
+                "config": cfg.to_json(),
+                "policy_sha256": policy_hash,
+                "prepare": prep,
+                "command": command,
+            },
+        )
+        run.save_arrays(
+            "data.npz",
+            safe=ts.safe,
+            successors=ts.successors,
+            unsafe=ts.unsafe,
+            dt=np.array(ts.dt),
+            holdout=holdout,
+        )
+    stages["sampling"] = round(time.perf_counter() - t, 2)
+
+    net = make_net(instance.lo, instance.hi, cfg.hidden, seed=cfg.seed)
+    history = run.rounds() if resume else []
+    start = 0
+    if history:
+        start = history[-1]["round"] + 1
+        _load_net(net, run.read_json(run.round_candidate(history[-1]["round"]).name)["barrier"])
+        arr = (
+            run.load_arrays(f"data_round_{history[-1]['round']:03d}.npz")
+            if run.has(f"data_round_{history[-1]['round']:03d}.npz")
+            else None
+        )
+        if arr is not None:
+            ts = TrainingSet(arr["safe"], arr["successors"], arr["unsafe"], ts.dt)
+    pol = controller(block, instance)
+    prov = {
+        "command": command,
+        "seeds": {"barrier": cfg.seed},
+        "versions": versions(),
+        "settings": {
+            **_flat(cfg.to_json()),
+            "policy_sha256": policy_hash,
+            "grid": json.dumps(list(instance.grid)),
+        },
+    }
+    best = min(history, key=_rank) if history else None
+    best_unc = min((e["uncertified"] for e in history), default=None)
+    stale = 0
+    t_rounds = time.perf_counter()
+    train_first = 0.0
+    with (
+        QuickChecker(instance.lo, instance.hi, instance.grid, workers=cfg.workers) as qc,
+        bar("adversarial rounds", cfg.max_rounds + 1, enabled=show_progress) as b,
+    ):
+        qc.set_cells(*sign_boxes(instance))
+        b.update(completed=start)
+        for r in range(start, cfg.max_rounds + 1):
+            t0 = time.perf_counter()
+            steps, lr = (cfg.first_steps, cfg.lr) if r == 0 else (cfg.round_steps, cfg.round_lr)
+            loss = train(net, ts, cfg.weights, steps, lr, batch=cfg.batch, seed=cfg.seed + r)
+            t1 = time.perf_counter()
+            bblock = barrier_block(net)
+            cand = cbuild.build(
+                instance, block, bblock, name=name, holdout=holdout, provenance=prov
+            )
+            data = cbuild.to_bytes(cand)
+            run.round_candidate(r).write_bytes(data)
+            q = qc.run(data, bblock)
+            t2 = time.perf_counter()
+            entry = {
+                "round": r,
+                "wall_seconds": 0.0,
+                "train_seconds": round(t1 - t0, 2),
+                "check_seconds": round(t2 - t1, 2),
+                "epsilon": q.epsilon,
+                "per_class": q.per_class,
+                "verdict_value": q.verdict_value,
+                "boundary": q.boundary,
+                "certified": q.certified,
+                "certified_with_zero": q.certified_with_zero,
+                "uncertified": q.uncertified,
+                "enclosure_failed": q.enclosure_failed,
+                "n_safe": int(ts.safe.shape[0]),
+                "n_unsafe": int(ts.unsafe.shape[0]),
+                "loss": loss,
+            }
+            if r == 0:
+                train_first = t1 - t0
+            entry["sign_failures"] = int(
+                q.enclosure_failed + q.must_be_unsafe.shape[0] + q.must_be_safe.shape[0]
+            )
+            violations = q.uncertified + entry["sign_failures"]
+            if best_unc is None or violations < best_unc:
+                best_unc, stale = violations, 0
+            else:
+                stale += 1
+            if best is None or _rank(entry) < _rank(best):
+                best = entry
+                run.write_json("best.json", {"round": r, "verdict_value": q.verdict_value})
+            done = r >= cfg.max_rounds or (r >= 1 and stale >= cfg.patience)
+            cx = _limit(rng, q.counterexamples, cfg.max_counterexamples)
+            lab = relabel(cx, ts.safe, ts.unsafe, instance.lo, instance.hi, k=cfg.knn_k)
+            neg = _limit(rng, q.must_be_unsafe, cfg.max_counterexamples)
+            pos = _limit(rng, q.must_be_safe, cfg.max_counterexamples)
+            entry["added_safe"], entry["added_unsafe"] = (
+                int(lab.sum()) + pos.shape[0],
+                int((~lab).sum()) + neg.shape[0],
+            )
+            if not done:
+                new_safe = np.concatenate([cx[lab], pos])
+                ts = ts.add(
+                    new_safe, successors(instance, pol, new_safe), np.concatenate([cx[~lab], neg])
+                )
+                run.save_arrays(
+                    f"data_round_{r:03d}.npz",
+                    safe=ts.safe,
+                    successors=ts.successors,
+                    unsafe=ts.unsafe,
+                )
+            entry["wall_seconds"] = round(time.perf_counter() - t0, 2)
+            run.log_round(entry)
+            history.append(entry)
+            b.advance()
+            msg = (
+                f"round {r}: ε {_pct(q.epsilon)} (worst class {_pct(q.verdict_value)}), {q.uncertified} uncertified of "
+                f"{q.boundary} boundary cells, {entry['sign_failures']} sign failures, {entry['wall_seconds']:.0f} s"
+            )
+            b.update(info=msg)
+            say(msg)
+            if done:
+                break
+    stages["first_training"] = round(train_first, 2)
+    stages["rounds"] = round(time.perf_counter() - t_rounds - train_first, 2)
+    assert best is not None
+    best_r = int(best["round"])
+    cand = json.loads(run.round_candidate(best_r).read_text())
+    final = None
+    if final_check:
+        import abfcert
+        from abfcert.api import build_settings
+
+        t = time.perf_counter()
+        say(f"final check of round {best_r} (depth {cfg.final_depth}, {cfg.workers} workers)")
+        final = abfcert.check(
+            cbuild.to_bytes(cand),
+            settings=build_settings(depth=cfg.final_depth, workers=cfg.workers),
+        )
+        stages["final_check"] = round(time.perf_counter() - t, 2)
+        pred = final.predicate
+        vv = pred.epsilon.verdict_value
+        cand["claims"] = {
+            "epsilon": vv,
+            "certified_percent": None if vv is None else 100.0 * (1.0 - vv),
+            "verdict": pred.verdict.klass,
+            "notes": f"trainer's own full check (interval mode, depth {cfg.final_depth}); round {best_r} of {len(history) - 1}",
+        }
+    data = cbuild.to_bytes(cand)
+    return BarrierRun(cand, data, best_r, history, stages, final, prep)
+
+
+def _rank(e: dict[str, Any]) -> float:
+    """The quick check's largest per-class ε plus the share of sign failures (prescribed-sign
+    cells not proved without refinement); smaller is better. Refinement in the final check
+    usually settles both, so neither is a veto."""
+    vv = e["verdict_value"]
+    return (1.0 if vv is None else float(vv)) + e.get("sign_failures", 0) / max(1, e["boundary"])
+
+
+def _limit(rng: np.random.Generator, x: np.ndarray, n: int) -> np.ndarray:
+    return x if x.shape[0] <= n else x[rng.choice(x.shape[0], n, replace=False)]
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.2f} %"
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out |= _flat(v, key + ".")
+        elif isinstance(v, list | tuple):
+            out[key] = json.dumps(list(v))
+        else:
+            out[key] = v
+    return out
+
+
+__all__ = ["BarrierConfig", "BarrierRun", "prepare_data", "replace", "run_barrier"]
+_ = Path

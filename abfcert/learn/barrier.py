@@ -1,0 +1,150 @@
+"""Stage 3: the barrier network and loss (5) of the paper, in torch.
+
+``B(x) = w₂ · tanh(W₁ (x − c)/r + b₁) + b₂`` (1 × 256 tanh), ``c``, ``r`` the domain's centre
+and half-widths (fixed, exported as the input map). Loss (5), with optional margins ``m``
+(0 gives the paper's loss exactly) and ``φ(z) = max(z, 0)``::
+
+    L(θ) = w_s mean_s φ(m_s − B(x_s)) + w_u mean_u φ(m_u + B(x_u))
+         + w_l mean_s φ(m_l − L̂B(x_s) − γ B(x_s))
+
+with the black-box Lie derivative along transitions ``L̂B(s) = min_k (B(s'_k) − B(s))/Δt``
+over the recorded successors ``s'_k`` of ``s`` (one per extreme curvature: the worst case).
+Margins matter because the checker proves strict inequalities with interval bounds.
+A small L2 penalty on the weights keeps B smooth (interval bounds grow with curvature).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    w_s: float = 1.0
+    w_u: float = 1.0
+    w_l: float = 1.0
+    gamma: float = 1.0
+    m_s: float = 0.05
+    m_u: float = 0.05
+    m_l: float = 0.5
+    l2: float = 1e-5
+
+
+def make_net(lo: np.ndarray, hi: np.ndarray, hidden: int = 256, seed: int = 0) -> Any:
+    import torch
+
+    class BarrierNet(torch.nn.Module):
+        """``B`` with fixed input normalisation onto [−1, 1]^3."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.register_buffer("offset", torch.tensor(0.5 * (lo + hi), dtype=torch.float32))
+            self.register_buffer("scale", torch.tensor(0.5 * (hi - lo), dtype=torch.float32))
+            self.hidden = torch.nn.Linear(lo.size, hidden)
+            self.out = torch.nn.Linear(hidden, 1)
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            z = (x - self.offset) / self.scale
+            return self.out(torch.tanh(self.hidden(z)))[..., 0]  # type: ignore[no-any-return]
+
+    torch.manual_seed(seed)
+    return BarrierNet()
+
+
+@dataclass
+class TrainingSet:
+    """Safe states with their successors (shape (N_s, K, 3)), unsafe states, Δt."""
+
+    safe: np.ndarray
+    successors: np.ndarray
+    unsafe: np.ndarray
+    dt: float
+
+    def add(self, safe: np.ndarray, successors: np.ndarray, unsafe: np.ndarray) -> TrainingSet:
+        return TrainingSet(
+            np.concatenate([self.safe, safe]),
+            np.concatenate([self.successors, successors]),
+            np.concatenate([self.unsafe, unsafe]),
+            self.dt,
+        )
+
+
+def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]:
+    """The three terms of loss (5) (each already weighted) and the L2 penalty."""
+    import torch
+
+    xs, succ, xu = data["safe"], data["successors"], data["unsafe"]
+    b_s = net(xs)
+    b_next = net(succ)  # (N_s, K)
+    lie = ((b_next - b_s[:, None]) / data["dt"]).min(dim=1).values
+    relu = torch.nn.functional.relu
+    terms = {
+        "safe": w.w_s * relu(w.m_s - b_s).mean(),
+        "unsafe": w.w_u * relu(w.m_u + net(xu)).mean(),
+        "lie": w.w_l * relu(w.m_l - lie - w.gamma * b_s).mean(),
+        "l2": w.l2 * sum((p**2).sum() for n, p in net.named_parameters() if "weight" in n),
+    }
+    return terms
+
+
+def to_tensors(ts: TrainingSet) -> dict[str, Any]:
+    import torch
+
+    return {
+        "safe": torch.tensor(ts.safe, dtype=torch.float32),
+        "successors": torch.tensor(ts.successors, dtype=torch.float32),
+        "unsafe": torch.tensor(ts.unsafe, dtype=torch.float32),
+        "dt": ts.dt,
+    }
+
+
+def _take(data: dict[str, Any], i_s: Any, i_u: Any) -> dict[str, Any]:
+    return {
+        "safe": data["safe"][i_s],
+        "successors": data["successors"][i_s],
+        "unsafe": data["unsafe"][i_u],
+        "dt": data["dt"],
+    }
+
+
+def train(
+    net: Any,
+    ts: TrainingSet,
+    w: LossWeights,
+    steps: int,
+    lr: float = 3e-3,
+    *,
+    batch: int = 2048,
+    seed: int = 0,
+    on_step: Any = None,
+) -> dict[str, float]:
+    """Adam on loss (5) over random mini-batches of ``batch`` safe and ``batch`` unsafe states
+    (the full set when smaller); warm start: ``net`` continues from its weights."""
+    import torch
+
+    torch.set_num_threads(1)
+    data = to_tensors(ts)
+    gen = torch.Generator().manual_seed(seed)
+    n_s, n_u = data["safe"].shape[0], data["unsafe"].shape[0]
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    last: dict[str, float] = {}
+    for i in range(steps):
+        i_s = torch.randint(n_s, (min(batch, n_s),), generator=gen)
+        i_u = torch.randint(n_u, (min(batch, n_u),), generator=gen)
+        opt.zero_grad()
+        terms = loss_terms(net, _take(data, i_s, i_u), w)
+        total = sum(terms.values())
+        total.backward()  # type: ignore[union-attr]
+        opt.step()
+        if on_step is not None:
+            on_step(i)
+    with torch.no_grad():
+        terms = loss_terms(net, data, w)
+        last = {k: float(v.detach()) for k, v in terms.items()}
+        last["total"] = sum(last.values())
+        last["safe_inside"] = float((net(data["safe"]) >= 0).float().mean())
+        last["unsafe_outside"] = float((net(data["unsafe"]) < 0).float().mean())
+    return last

@@ -1,0 +1,284 @@
+"""``abfcert train``: the learner's commands (the ``learn`` extra).
+
+* ``abfcert train --system kinematic -o candidate.json`` — everything: policy, data, barrier,
+  adversarial rounds, final check (``--policy P`` reuses a trained policy);
+* ``abfcert train policy --system kinematic -o policy.json`` — stage 1 (SAC);
+* ``abfcert train barrier --system kinematic --policy P -o candidate.json`` — stages 2–5.
+
+Seeds make runs repeatable; run folders (``--run-dir``, default ``runs/<system>-<seed>``)
+keep every round's candidate and a JSON lines log, and ``--resume`` continues one.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import json  # noqa: E402
+import shlex  # noqa: E402
+import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import click  # noqa: E402
+
+from abfcert.errors import InputError  # noqa: E402
+
+SYSTEMS = ("kinematic",)
+
+
+def _command() -> str:
+    """The invoked command, rebuilt from click's context (so it is right under any runner)."""
+    ctx = click.get_current_context()
+    words = ["abfcert", *ctx.command_path.split()[1:]]
+    for k, v in ctx.params.items():
+        if v is None or v is False:
+            continue
+        flag = "--" + k.replace("_", "-").replace("policy-path", "policy")
+        words += [flag] if v is True else [flag, shlex.quote(str(v))]
+    return " ".join(words)
+
+
+def _need_extra() -> None:
+    import importlib.util
+
+    missing = [
+        m
+        for m in ("torch", "gymnasium", "stable_baselines3", "sklearn")
+        if importlib.util.find_spec(m) is None
+    ]
+    if missing:
+        raise InputError(
+            f"`abfcert train` needs the learn extra (missing: {', '.join(missing)}): pip install 'abfcert[learn]'"
+        )
+
+
+def _system(system: str | None) -> str:
+    _need_extra()
+    if system not in SYSTEMS:
+        raise InputError(
+            f"--system must be one of {', '.join(SYSTEMS)} (the dynamic model and TORCS have their own pipelines)"
+        )
+    return system
+
+
+def _preset(toy: bool, seed: int, workers: int) -> Any:
+    from abfcert.learn import presets
+
+    return presets.toy(seed, workers) if toy else presets.full(seed, workers)
+
+
+def _policy_stage(out: Path, steps: int | None, seed: int, toy: bool = False) -> dict[str, Any]:
+    from abfcert.learn.policy import save_policy, train_policy
+    from abfcert.learn.progress import say
+
+    pre = _preset(toy, seed, 1)
+    cfg = pre.policy if steps is None else replace(pre.policy, steps=steps)
+    block, log = train_policy(cfg, pre.instance)
+    save_policy(out, block, log, _command())
+    m = log["best_metrics"]
+    say(
+        f"policy: {out} (best at step {log['best_step']}: mean |d_e| {m['mean_abs_d_e']:.3f} m, "
+        f"|θ_e| {m['mean_abs_theta_e']:.4f} rad, |v − 30| {m['mean_abs_dv']:.3f} m/s, failed {m['failed_share']:.1%}; "
+        f"{log['wall_seconds']:.0f} s)"
+    )
+    return block
+
+
+def _barrier_stage(
+    block: dict[str, Any],
+    out: Path,
+    seed: int,
+    run_dir: Path | None,
+    resume: bool,
+    rounds: int | None,
+    workers: int,
+    final: bool,
+    toy: bool = False,
+    speed_check: bool = True,
+) -> None:
+    from abfcert.learn.adversarial import run_barrier
+    from abfcert.learn.progress import say
+    from abfcert.learn.runfolder import RunFolder
+
+    pre = _preset(toy, seed, workers)
+    cfg = pre.barrier
+    if rounds is not None:
+        cfg = replace(cfg, max_rounds=rounds)
+    if not speed_check:
+        cfg = replace(cfg, speed_check=False)
+    run = RunFolder(run_dir or Path("runs") / f"kinematic-{seed}")
+    t = time.perf_counter()
+    res = run_barrier(
+        cfg, block, run, instance=pre.instance, resume=resume, final_check=final, command=_command()
+    )
+    out.write_bytes(res.data)
+    total = time.perf_counter() - t
+    stages = ", ".join(f"{k} {v:.0f} s" for k, v in res.stage_seconds.items())
+    say(
+        f"candidate: {out} (round {res.best_round} of {len(res.rounds) - 1}; run folder {run.path}; {total:.0f} s: {stages})"
+    )
+    if res.final is not None:
+        p = res.final.predicate
+        per = ", ".join(
+            f"{c.dim} {100 * (1 - c.epsilon):.2f} %"
+            for c in p.epsilon.per_class
+            if c.epsilon is not None
+        )
+        eps = p.epsilon.cells
+        say(
+            f"final check: {p.verdict.evidence} {p.verdict.klass}; "
+            f"certified {100 * (1 - (eps or 0)):.2f} % of boundary cells ({per})"
+        )
+
+
+@click.group(invoke_without_command=True)
+@click.option(
+    "--system",
+    type=click.Choice(SYSTEMS),
+    default=None,
+    help="the closed loop to learn (only with no subcommand)",
+)
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="candidate path (only with no subcommand)",
+)
+@click.option(
+    "--policy",
+    "policy_path",
+    type=click.Path(dir_okay=False, exists=True),
+    default=None,
+    help="reuse a trained policy instead of training one",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="barrier seed")
+@click.option("--policy-seed", type=int, default=1, show_default=True, help="SAC seed")
+@click.option(
+    "--policy-steps",
+    type=click.IntRange(1000, None),
+    default=None,
+    help="SAC steps [default: 50000]",
+)
+@click.option("--run-dir", type=click.Path(file_okay=False), default=None)
+@click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True)
+@click.option("--toy", is_flag=True, hidden=True, help="toy sizes (tests, smoke runs)")
+@click.pass_context
+def train(
+    ctx: click.Context,
+    system: str | None,
+    output: str | None,
+    policy_path: str | None,
+    seed: int,
+    policy_seed: int,
+    policy_steps: int | None,
+    run_dir: str | None,
+    workers: int,
+    toy: bool,
+) -> None:
+    """Train policies and barrier candidates (the paper's pipeline). With no subcommand:
+    everything, ending with a candidate ready for `abfcert check`."""
+    if ctx.invoked_subcommand is not None:
+        return
+    if output is None:
+        raise InputError("-o/--output is required")
+    _system(system)
+    from abfcert.learn.policy import load_policy
+
+    if policy_path:
+        block = load_policy(Path(policy_path))
+    else:
+        pol = Path(output).with_suffix(".policy.json")
+        block = _policy_stage(pol, policy_steps, policy_seed, toy)
+    _barrier_stage(
+        block,
+        Path(output),
+        seed,
+        Path(run_dir) if run_dir else None,
+        False,
+        None,
+        workers,
+        True,
+        toy,
+    )
+
+
+@train.command("policy")
+@click.option("--system", type=click.Choice(SYSTEMS), required=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
+@click.option(
+    "--steps", type=click.IntRange(1000, None), default=None, help="SAC steps [default: 50000]"
+)
+@click.option("--seed", type=int, default=1, show_default=True)
+@click.option("--toy", is_flag=True, hidden=True, help="toy sizes (tests, smoke runs)")
+def train_policy_cmd(system: str, output: str, steps: int | None, seed: int, toy: bool) -> None:
+    """Stage 1: SAC (2×128 ReLU actor); writes the controller block and its training log."""
+    _system(system)
+    _policy_stage(Path(output), steps, seed, toy)
+
+
+@train.command("barrier")
+@click.option("--system", type=click.Choice(SYSTEMS), required=True)
+@click.option(
+    "--policy",
+    "policy_path",
+    type=click.Path(dir_okay=False, exists=True),
+    required=True,
+    help="policy file (ours, or a candidate)",
+)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--run-dir", type=click.Path(file_okay=False), default=None)
+@click.option("--resume", is_flag=True, help="continue the run in --run-dir")
+@click.option(
+    "--rounds",
+    type=click.IntRange(0, 1000),
+    default=None,
+    help="most adversarial rounds [default: 50]",
+)
+@click.option("--workers", type=click.IntRange(1, 64), default=2, show_default=True)
+@click.option("--no-final-check", is_flag=True, help="skip the final full check")
+@click.option(
+    "--no-speed-check",
+    is_flag=True,
+    help="do not refuse a policy whose acceleration points out of the domain at the speed caps",
+)
+@click.option("--toy", is_flag=True, hidden=True, help="toy sizes (tests, smoke runs)")
+def train_barrier_cmd(
+    system: str,
+    policy_path: str,
+    output: str,
+    seed: int,
+    run_dir: str | None,
+    resume: bool,
+    rounds: int | None,
+    workers: int,
+    no_final_check: bool,
+    no_speed_check: bool,
+    toy: bool,
+) -> None:
+    """Stages 2–5: safe/unsafe data, barrier (loss 5), adversarial rounds, final check."""
+    from abfcert.learn.policy import load_policy
+
+    _system(system)
+    block = load_policy(Path(policy_path))
+    _barrier_stage(
+        block,
+        Path(output),
+        seed,
+        Path(run_dir) if run_dir else None,
+        resume,
+        rounds,
+        workers,
+        not no_final_check,
+        toy,
+        not no_speed_check,
+    )
+
+
+__all__ = ["train"]
+_ = json

@@ -1,0 +1,221 @@
+"""Closed-loop consistency: integrate the *continuous* loop ẋ = f(x, sat(g(x)), κ(t)) from
+states in {B ≥ 0} and locate every exit from {B ≥ 0}; each must cross an uncertified leaf of
+the check (certified leaves have L_f B > τ on B = 0 for every κ, so no exit can cross them).
+
+Integration: RK4 with step ``dt`` and the control re-evaluated at every stage (continuous
+feedback, not the env's zero-order hold); κ held per step, either the worst case (the endpoint
+of [κ_min, κ_max] minimising ∇B·f at the step's start — f is monotone in κ) or a random
+piecewise-constant track. An exit is a step with B ≥ 0 at its start and B < 0 at its end; the
+crossing point (B = 0) is found by bisection on the step length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from abfcert.learn.controller import Controller
+from abfcert.learn.instance import CONTROLS, Instance
+from abfcert.learn.quickcheck import barrier_screen
+from abfcert.learn.tracks import arc_rate, random_tracks
+from abfcert.systems.simulate import rhs
+
+
+@dataclass(frozen=True)
+class Exit:
+    trajectory: int
+    time: float
+    point: tuple[float, float, float]
+    kappa: float
+    lie: float  # ∇B·f at the crossing (the continuous loop's, at that κ)
+    in_uncertified_leaf: bool
+    cells: tuple[int, ...]  # uncertified base cells whose leaves' hull contains the point
+
+
+@dataclass
+class Consistency:
+    trajectories: int
+    mode: str
+    exits: list[Exit] = field(default_factory=list)
+
+    @property
+    def consistent(self) -> bool:
+        return all(e.in_uncertified_leaf for e in self.exits)
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "mode": self.mode,
+            "trajectories": self.trajectories,
+            "exits": len(self.exits),
+            "exits_through_uncertified_leaves": sum(e.in_uncertified_leaf for e in self.exits),
+            "consistent": self.consistent,
+            "crossings": [
+                {
+                    "trajectory": e.trajectory,
+                    "time": round(e.time, 4),
+                    "point": list(e.point),
+                    "kappa": e.kappa,
+                    "lie": e.lie,
+                    "cells": list(e.cells),
+                }
+                for e in self.exits[:50]
+            ],
+        }
+
+
+@dataclass(frozen=True)
+class Leaks:
+    """Uncertified base cells and the hulls of their uncertified leaves (from a check)."""
+
+    cells: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @staticmethod
+    def from_result(result: Any) -> Leaks:
+        from abfcert.check.cells import UNDECIDED, VIOLATION
+
+        c = result.cells
+        st = c.status[np.searchsorted(c.index, c.b_index)]
+        unc = (st == UNDECIDED) | (st == VIOLATION)
+        return Leaks(c.b_index[unc], c.leak_lo[unc], c.leak_hi[unc])
+
+    def containing(self, x: np.ndarray, tol: np.ndarray) -> np.ndarray:
+        inside = np.all((self.lo - tol <= x) & (x <= self.hi + tol), axis=1)
+        return self.cells[inside]  # type: ignore[no-any-return]
+
+
+class Loop:
+    """The continuous closed loop of a candidate (its controller, its barrier)."""
+
+    def __init__(self, candidate: dict[str, Any], instance: Instance) -> None:
+        self.instance = instance
+        self.barrier = candidate["barrier"]
+        self.policy = Controller.from_block(
+            candidate["controller"], instance.action_low, instance.action_high, CONTROLS
+        )
+        self.f = rhs(instance.model())
+
+    def field(self, x: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return self.f(x, self.policy(x), k[:, None])
+
+    def step(self, x: np.ndarray, k: np.ndarray, h: np.ndarray | float) -> np.ndarray:
+        h = np.asarray(h, dtype=np.float64).reshape(-1, 1) if np.ndim(h) else h
+        k1 = self.field(x, k)
+        k2 = self.field(x + 0.5 * h * k1, k)
+        k3 = self.field(x + 0.5 * h * k2, k)
+        k4 = self.field(x + h * k3, k)
+        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)  # type: ignore[no-any-return]
+
+    def b(self, x: np.ndarray) -> np.ndarray:
+        return barrier_screen(self.barrier, x)[0]
+
+    def lie(self, x: np.ndarray, k: np.ndarray) -> np.ndarray:
+        _, g = barrier_screen(self.barrier, x)
+        return (g * self.field(x, k)).sum(axis=1)  # type: ignore[no-any-return]
+
+    def worst_kappa(self, x: np.ndarray) -> np.ndarray:
+        """Per row, the end of [κ_min, κ_max] that minimises ∇B·f (f is monotone in κ)."""
+        lo, hi = self.instance.kappa
+        n = x.shape[0]
+        _, g = barrier_screen(self.barrier, x)
+        u = self.policy(x)
+        both = self.f(
+            np.concatenate([x, x]),
+            np.concatenate([u, u]),
+            np.r_[np.full(n, lo), np.full(n, hi)][:, None],
+        )
+        l_lo = (g * both[:n]).sum(axis=1)
+        l_hi = (g * both[n:]).sum(axis=1)
+        return np.where(l_lo <= l_hi, lo, hi)
+
+
+def initial_states(rng: np.random.Generator, loop: Loop, leaks: Leaks, n: int) -> np.ndarray:
+    """``n`` states with B ≥ 0: half uniform in {B ≥ 0}, half drawn in the uncertified cells'
+    leaf hulls (where exits can happen), when there are any."""
+    inst = loop.instance
+    want_near = n // 2 if leaks.cells.size else 0
+    near = np.empty((0, 3))
+    for _ in range(200):
+        if near.shape[0] >= want_near:
+            break
+        j = rng.integers(0, leaks.cells.size, size=4 * want_near)
+        x = rng.uniform(leaks.lo[j], leaks.hi[j])
+        near = np.concatenate([near, x[loop.b(x) >= 0]])
+    far = np.empty((0, 3))
+    for _ in range(200):
+        if far.shape[0] >= n - min(near.shape[0], want_near):
+            break
+        x = rng.uniform(inst.lo, inst.hi, size=(20 * n, 3))
+        far = np.concatenate([far, x[loop.b(x) >= 0]])
+    out = np.concatenate([near[:want_near], far[: n - min(near.shape[0], want_near)]])
+    if out.shape[0] < n:
+        raise RuntimeError("could not draw enough initial states in {B ≥ 0}")
+    return out
+
+
+def check_consistency(
+    candidate: dict[str, Any],
+    result: Any,
+    instance: Instance,
+    *,
+    n: int = 200,
+    duration: float = 5.0,
+    dt: float = 0.005,
+    mode: str = "worst",
+    seed: int = 0,
+) -> Consistency:
+    """Integrate from ``n`` states in {B ≥ 0}; every exit is located and matched against the
+    uncertified leaves of ``result`` (an :class:`abfcert.check.run.CheckResult`)."""
+    rng = np.random.default_rng(seed)
+    loop = Loop(candidate, instance)
+    leaks = Leaks.from_result(result)
+    x = initial_states(rng, loop, leaks, n)
+    tracks = random_tracks(rng, n, instance.kappa) if mode == "random" else None
+    tol = 1e-7 * (instance.hi - instance.lo)
+    s = np.zeros(n)
+    out = Consistency(n, mode)
+    bx = loop.b(x)
+    for i in range(round(duration / dt)):
+        k = loop.worst_kappa(x) if tracks is None else tracks.at(s)
+        if tracks is not None:
+            s = s + dt * arc_rate(x[:, 0], x[:, 1], x[:, 2], k)
+        nxt = loop.step(x, k, dt)
+        bn = loop.b(nxt)
+        j = np.nonzero((bx >= 0) & (bn < 0))[0]
+        if j.size:
+            pts, tau = _crossings(loop, x[j], k[j], dt)
+            lies = loop.lie(pts, k[j])
+            for row, p, t, lie in zip(j, pts, tau, lies, strict=True):
+                cells = leaks.containing(p, tol)
+                point = (float(p[0]), float(p[1]), float(p[2]))
+                out.exits.append(
+                    Exit(
+                        int(row),
+                        (i + t) * dt,
+                        point,
+                        float(k[row]),
+                        float(lie),
+                        bool(cells.size),
+                        tuple(int(c) for c in cells),
+                    )
+                )
+        x, bx = nxt, bn
+    return out
+
+
+def _crossings(
+    loop: Loop, x: np.ndarray, k: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The points where B = 0 on the RK4 steps from the rows of ``x`` (bisection on each
+    step's length, all rows at once); returns them and the step fractions."""
+    a = np.zeros(x.shape[0])
+    b = np.full(x.shape[0], dt)
+    for _ in range(48):
+        m = 0.5 * (a + b)
+        ok = loop.b(loop.step(x, k, m)) >= 0
+        a = np.where(ok, m, a)
+        b = np.where(ok, b, m)
+    return loop.step(x, k, b), b / dt

@@ -1,0 +1,75 @@
+"""The candidate's MLP controller block evaluated in float64 numpy (rollouts, tests).
+
+Exactly the semantics the checker bounds: network input ``(source − offset)/scale``, layers
+``σ(W z + b)`` (W out × in), then ``u_j = low_j + (tanh(y_j) + 1)(high_j − low_j)/2`` and the
+clip to the actuator box.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from abfcert.learn.instance import STATES
+
+_ACT = {
+    "relu": lambda z: np.maximum(z, 0.0),
+    "identity": lambda z: z,
+    "tanh": np.tanh,
+}
+
+
+@dataclass(frozen=True)
+class Controller:
+    columns: tuple[int, ...]  # state column read by each network input
+    offset: np.ndarray
+    scale: np.ndarray
+    layers: tuple[tuple[np.ndarray, np.ndarray, str], ...]
+    low: np.ndarray
+    high: np.ndarray
+    order: tuple[int, ...]  # network output j drives control order[j]
+    u_low: np.ndarray
+    u_high: np.ndarray
+
+    @staticmethod
+    def from_block(
+        block: dict[str, Any], u_low: np.ndarray, u_high: np.ndarray, controls: tuple[str, ...]
+    ) -> Controller:
+        inputs = block["inputs"]
+        layers = tuple(
+            (
+                np.array(l["weights"], dtype=np.float64),
+                np.array(l["bias"], dtype=np.float64),
+                l["activation"],
+            )
+            for l in block["layers"]
+        )
+        out = block["output"]
+        return Controller(
+            tuple(STATES.index(m["source"]) for m in inputs),
+            np.array([m.get("offset", 0.0) for m in inputs], dtype=np.float64),
+            np.array([m.get("scale", 1.0) for m in inputs], dtype=np.float64),
+            layers,
+            np.array(out["low"], dtype=np.float64),
+            np.array(out["high"], dtype=np.float64),
+            tuple(controls.index(c) for c in block["controls"]),
+            np.asarray(u_low, dtype=np.float64),
+            np.asarray(u_high, dtype=np.float64),
+        )
+
+    def raw(self, x: np.ndarray) -> np.ndarray:
+        """Squashed network outputs in network order, before saturation."""
+        z = (np.atleast_2d(x)[:, list(self.columns)] - self.offset) / self.scale
+        for w, b, act in self.layers:
+            z = _ACT[act](z @ w.T + b)
+        return self.low + (np.tanh(z) + 1.0) * (0.5 * (self.high - self.low))  # type: ignore[no-any-return]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Controls in the model's order, saturated to the actuator box; rows of ``x`` are
+        states ``(d_e, θ_e, v)``."""
+        y = self.raw(x)
+        u = np.empty_like(y)
+        u[:, list(self.order)] = y
+        return np.clip(u, self.u_low, self.u_high)  # type: ignore[no-any-return]

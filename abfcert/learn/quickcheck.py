@@ -1,0 +1,141 @@
+"""The adversarial loop's quick check, through the checker's public API.
+
+``abfcert.check(candidate, settings=build_settings(depth=0, near_boundary_only=True))``: the
+interval algorithm without refinement or witness search, so only the cells near B = 0 do real
+work. Counterexamples are :func:`abfcert.check.run.uncertified_points` (the centres of the
+uncertified cells). Cells whose sign of B is prescribed — the unsafe boxes and the cells
+touching ∂D (B < 0, separation and enclosure), the initial box (B ≥ 0) — are screened in float
+at their centres and the suspects bounded soundly with the checker's own value bounds; the
+failures come back as states that must be unsafe (or safe). The final, full check is the one
+that counts.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def barrier_screen(
+    block: dict[str, Any], x: np.ndarray, chunk: int = 4096
+) -> tuple[np.ndarray, np.ndarray]:
+    """B and ∇B (physical coordinates) of a one-hidden-layer tanh barrier block at points."""
+    off = np.array([m["offset"] for m in block["inputs"]])
+    sc = np.array([m["scale"] for m in block["inputs"]])
+    w1, b1 = np.array(block["layers"][0]["weights"]), np.array(block["layers"][0]["bias"])
+    w2, b2 = np.array(block["layers"][1]["weights"])[0], float(block["layers"][1]["bias"][0])
+    b = np.empty(x.shape[0])
+    g = np.empty_like(x)
+    for a in range(0, x.shape[0], chunk):
+        z = ((x[a : a + chunk] - off) / sc) @ w1.T + b1
+        t = np.tanh(z)
+        b[a : a + chunk] = t @ w2 + b2
+        g[a : a + chunk] = (((1.0 - t * t) * w2) @ w1) / sc
+    return b, g
+
+
+@dataclass
+class QuickResult:
+    boundary: int
+    certified: int
+    certified_with_zero: int
+    uncertified: int
+    epsilon: float | None
+    per_class: dict[str, float | None]
+    verdict_value: float | None
+    counterexamples: np.ndarray
+    seconds: float
+    enclosure_failed: int = 0
+    must_be_unsafe: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    must_be_safe: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+
+
+Boxes = list[tuple[np.ndarray, np.ndarray]]
+
+
+class QuickChecker:
+    """Quick checks of candidates on one fixed grid."""
+
+    def __init__(
+        self,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        cells: tuple[int, ...],
+        *,
+        workers: int = 2,
+        safety: float = 2.0,
+    ) -> None:
+        from abfcert.check.grid import Grid
+
+        self.grid = Grid.build(list(lo), list(hi), list(cells))
+        self.workers = workers
+        self.safety = safety
+        empty = (np.empty((0, lo.size)), np.empty((0, lo.size)))
+        self._neg: tuple[np.ndarray, np.ndarray] = empty
+        self._pos: tuple[np.ndarray, np.ndarray] = empty
+
+    def set_cells(self, unsafe: Boxes, initial: Boxes) -> None:
+        """Register the cells whose sign of B is prescribed: the unsafe boxes and the cells
+        touching ∂D (B < 0), the initial boxes (B ≥ 0); boxes as full (lo, hi) vectors."""
+
+        def meeting(boxes: Boxes) -> np.ndarray:
+            parts = [self.grid.cells_meeting(list(a), list(b)) for a, b in boxes]
+            return np.unique(np.concatenate(parts)) if parts else np.empty(0, np.int64)
+
+        faces = np.nonzero(self.grid.touches_boundary(np.arange(self.grid.n_cells)))[0]
+        self._neg = self.grid.boxes(np.union1d(meeting(unsafe), faces))
+        self._pos = self.grid.boxes(meeting(initial))
+
+    def sign_failures(self, problem: Any, barrier: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """Centres of prescribed-sign cells whose interval bound of B (no refinement) does not
+        prove the sign: (must be unsafe, must be safe)."""
+        from abfcert.check.bounds import value_bounds
+
+        out = []
+        for (lo, hi), sign in ((self._neg, -1.0), (self._pos, 1.0)):
+            x = 0.5 * lo + 0.5 * hi
+            b, g = barrier_screen(barrier, x)
+            reach = self.safety * (np.abs(g) * 0.5 * (hi - lo)).sum(axis=1)
+            k = np.nonzero(sign * b - reach <= 0.0)[0]
+            if k.size == 0:
+                out.append(np.empty((0, x.shape[1])))
+                continue
+            b_lo, b_hi = value_bounds(problem, lo[k], hi[k])
+            fails = b_hi >= 0 if sign < 0 else b_lo < 0
+            out.append(x[k[fails]])
+        return out[0], out[1]
+
+    def run(self, data: bytes, barrier: dict[str, Any]) -> QuickResult:
+        import abfcert
+        from abfcert.api import build_settings
+        from abfcert.check.run import uncertified_points
+
+        t0 = time.perf_counter()
+        cert = abfcert.check(
+            data, settings=build_settings(depth=0, near_boundary_only=True, workers=self.workers)
+        )
+        p = cert.predicate
+        neg, pos = self.sign_failures(cert.result.problem, barrier)
+        return QuickResult(
+            boundary=p.counts.boundary,
+            certified=p.counts.certified,
+            certified_with_zero=p.counts.certified_with_zero,
+            uncertified=p.counts.uncertified,
+            epsilon=p.epsilon.cells,
+            per_class={c.dim: c.epsilon for c in p.epsilon.per_class},
+            verdict_value=p.epsilon.verdict_value,
+            counterexamples=uncertified_points(cert.result),
+            seconds=time.perf_counter() - t0,
+            enclosure_failed=p.enclosure.failed,
+            must_be_unsafe=neg,
+            must_be_safe=pos,
+        )
+
+    def __enter__(self) -> QuickChecker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None

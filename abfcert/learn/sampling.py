@@ -1,0 +1,96 @@
+"""Stage 2: safe states from rollouts with randomised initial states (paper §IV-a), their
+black-box transitions, and held-out safe rollouts from the initial set.
+
+A rollout counts only if it never fails (unsafe or out of the domain): every state it visits
+is then safe. States are taken every ``stride`` steps and ``N_s`` of them drawn at random.
+Each safe state gets one successor per extreme curvature (κ_min, κ_max, held over one env
+step): f is monotone in κ, so the finite-difference Lie derivative's worst case over the κ
+interval is one of the two.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from abfcert.errors import InputError
+from abfcert.learn.instance import Instance
+from abfcert.learn.rollouts import Policy, one_step, rollout
+from abfcert.learn.tracks import random_tracks
+
+
+@dataclass(frozen=True)
+class SafeConfig:
+    n_safe: int = 10_000
+    trajectories: int = 1000
+    steps: int = 300
+    stride: int = 2
+    bins: int = 64
+    per_bin: int = 5
+    init_low: tuple[float, float, float] = (-1.4, -0.3, 26.0)
+    init_high: tuple[float, float, float] = (1.4, 0.3, 34.0)
+    holdout_trajectories: int = 200
+    holdout_steps: int = 500
+    holdout_stride: int = 10
+
+
+def safe_states(
+    rng: np.random.Generator, instance: Instance, policy: Policy, cfg: SafeConfig
+) -> tuple[np.ndarray, dict[str, float]]:
+    """``N_s`` states visited by non-failing rollouts from uniform initial states."""
+    n = cfg.trajectories
+    x0 = rng.uniform(cfg.init_low, cfg.init_high, size=(n, 3))
+    r = rollout(instance, policy, x0, cfg.steps, tracks=random_tracks(rng, n, instance.kappa))
+    ok = ~r.failed
+    pool = r.states[:: cfg.stride][:, ok].reshape(-1, 3)
+    if pool.shape[0] == 0:
+        raise InputError(
+            f"every one of {n} safe-state rollouts failed: the policy does not keep the car on the road"
+        )
+    thin = thin_uniform(rng, pool, instance.lo, instance.hi, cfg.bins, cfg.per_bin)
+    # a weak policy (toy runs) may leave fewer than N_s states: then all of them are used
+    pick = rng.choice(thin.shape[0], size=min(cfg.n_safe, thin.shape[0]), replace=False)
+    stats = {
+        "rollouts": float(n),
+        "failed_rollouts": float((~ok).sum()),
+        "pool": float(pool.shape[0]),
+        "thinned_pool": float(thin.shape[0]),
+    }
+    return thin[pick], stats
+
+
+def thin_uniform(
+    rng: np.random.Generator, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, bins: int, per_bin: int
+) -> np.ndarray:
+    """At most ``per_bin`` random points of ``x`` per cell of a ``bins``³ grid over the
+    domain: rollouts linger near the target, so their states are thinned to an even cover of
+    the visited set (otherwise kNN labels its sparse outer layers unsafe)."""
+    k = np.clip(((x - lo) / (hi - lo) * bins).astype(np.int64), 0, bins - 1)
+    key = np.ravel_multi_index(tuple(k.T), (bins,) * x.shape[1])
+    order = rng.permutation(x.shape[0])
+    key = key[order]
+    srt = np.argsort(key, kind="stable")
+    ks = key[srt]
+    first = np.r_[0, np.nonzero(np.diff(ks))[0] + 1]
+    rank = np.arange(ks.size) - np.repeat(first, np.diff(np.r_[first, ks.size]))
+    return x[order[srt[rank < per_bin]]]
+
+
+def successors(instance: Instance, policy: Policy, x: np.ndarray) -> np.ndarray:
+    """One env step from each row under κ_min and under κ_max: shape (N, 2, 3)."""
+    return np.stack([one_step(instance, policy, x, k) for k in instance.kappa], axis=1)
+
+
+def holdout_states(
+    rng: np.random.Generator, instance: Instance, policy: Policy, cfg: SafeConfig
+) -> tuple[np.ndarray, float]:
+    """States of rollouts started uniformly in the initial set (random tracks), every
+    ``holdout_stride`` steps; returns them and the share of failed rollouts."""
+    n = cfg.holdout_trajectories
+    x0 = rng.uniform(instance.initial_lo, instance.initial_hi, size=(n, 3))
+    r = rollout(
+        instance, policy, x0, cfg.holdout_steps, tracks=random_tracks(rng, n, instance.kappa)
+    )
+    keep = r.alive[:: cfg.holdout_stride]
+    return r.states[:: cfg.holdout_stride][keep], float(r.failed.mean())

@@ -1,0 +1,298 @@
+"""Table 1 of the paper, kinematic row: our pipeline beside the paper's numbers.
+
+Runs the barrier pipeline (kNN sampling, barrier training, adversarial rounds, final check) on
+the shipped policy (``certificates/kinematic/policy.json``; ``--train-policy`` retrains it),
+at the paper's sizes (N_s = N_u = 10,000, 742,500 cells), then:
+
+* the certified share in interval mode (sound) per orientation class, the verdict, the
+  held-out safe rollout share inside {B ≥ 0} and the safe set's volume share;
+* the sampled-mode ε of the same candidate (the paper's estimate; transitions from the
+  built-in equations driver);
+* closed-loop consistency: the continuous loop integrated from ≥ 200 states in {B ≥ 0} under
+  worst-case and random curvature, every exit from {B ≥ 0} located and matched against the
+  uncertified leaves.
+
+``--candidate C`` skips training and measures an existing candidate (e.g. the shipped one).
+Prints our row beside the paper's and writes ``benchmarks/results/table1_kinematic.json``.
+Timings depend on the machine's load, which is recorded (1-minute load average).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "results" / "table1_kinematic.json"
+POLICY = ROOT / "certificates" / "kinematic" / "policy.json"
+PAPER = {
+    "N_s": 10000,
+    "N_u": 10000,
+    "grid_cells": 742500,
+    "seconds_per_round": 61.50,
+    "rounds": 50,
+    "certified_percent": 99.05,
+    "mode": "sampled (estimate)",
+}
+SAMPLED_CONSTANTS = {
+    "dt": 0.01,
+    "jacobian_step": 0.001,
+    "accel_bound": 5.0,
+    "second_order_bound": 10.0,
+}
+
+
+def _load() -> float:
+    return round(os.getloadavg()[0], 2)
+
+
+def _sampled(data: bytes, workers: int) -> dict[str, Any]:
+    """The paper's sampled mode on a copy of the candidate (mode switched, same networks)."""
+    from abfcert.api import build_settings
+    from abfcert.check.sampled import check_sampled, emit_queries
+    from abfcert.drivers.equations import answer
+
+    cand = json.loads(data)
+    cand["mode"] = {"kind": "sampled", "sampled": SAMPLED_CONSTANTS}
+    sdata = json.dumps(cand).encode()
+    t = time.perf_counter()
+    with tempfile.TemporaryDirectory() as d:
+        q = Path(d) / "queries.json"
+        emit_queries(sdata, q)
+        trans = answer(sdata, q.read_bytes(), substeps=2)
+        tdata = trans.model_dump_json().encode()
+    res = check_sampled(sdata, tdata, build_settings(mode="sampled", workers=workers))
+    p = res.predicate
+    return {
+        "epsilon_cells": p.epsilon.cells,
+        "certified_percent": None if p.epsilon.cells is None else 100 * (1 - p.epsilon.cells),
+        "epsilon_per_class": {c.dim: c.epsilon for c in p.epsilon.per_class},
+        "verdict": f"{p.verdict.evidence} {p.verdict.klass}",
+        "constants": SAMPLED_CONSTANTS,
+        "seconds": round(time.perf_counter() - t, 1),
+    }
+
+
+def _consistency(cand: dict[str, Any], result: Any, n: int) -> dict[str, Any]:
+    from abfcert.learn.consistency import check_consistency
+    from abfcert.learn.instance import KINEMATIC
+
+    out = {}
+    for mode in ("worst", "random"):
+        t = time.perf_counter()
+        c = check_consistency(cand, result, KINEMATIC, n=n, duration=5.0, dt=0.005, mode=mode)
+        s = c.summary()
+        s["seconds"] = round(time.perf_counter() - t, 1)
+        out[mode] = s
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--system", choices=["kinematic"], default="kinematic")
+    ap.add_argument("--policy", type=Path, default=POLICY)
+    ap.add_argument("--train-policy", action="store_true", help="retrain the SAC policy first")
+    ap.add_argument(
+        "--candidate", type=Path, default=None, help="measure this candidate (no training)"
+    )
+    ap.add_argument("--run-dir", type=Path, default=ROOT / "runs" / "table1-kinematic")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=None)
+    ap.add_argument("--skip-sampled", action="store_true")
+    ap.add_argument("--trajectories", type=int, default=200)
+    ap.add_argument(
+        "--write-candidate", type=Path, default=None, help="also write the trained candidate here"
+    )
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args()
+
+    import abfcert
+    from abfcert.api import build_settings
+    from abfcert.learn import presets
+    from abfcert.learn.adversarial import run_barrier
+    from abfcert.learn.policy import load_policy, save_policy, train_policy
+    from abfcert.learn.runfolder import RunFolder
+
+    res: dict[str, Any] = {"system": args.system, "load_average_1min_start": _load()}
+    stages: dict[str, float] = {}
+    pre = presets.full(args.seed, args.workers)
+    if args.candidate is None:
+        if args.train_policy:
+            t = time.perf_counter()
+            block, log = train_policy(pre.policy, pre.instance)
+            save_policy(args.policy, block, log, "benchmarks/reproduce_table1.py --train-policy")
+            stages["policy"] = round(time.perf_counter() - t, 1)
+            res["policy"] = {"trained": True, "path": str(args.policy)}
+        else:
+            block = load_policy(args.policy)
+            res["policy"] = {
+                "trained": False,
+                "reused": str(
+                    args.policy.relative_to(ROOT)
+                    if args.policy.is_relative_to(ROOT)
+                    else args.policy
+                ),
+            }
+        cfg = pre.barrier if args.rounds is None else replace(pre.barrier, max_rounds=args.rounds)
+        run = RunFolder(args.run_dir)
+        for f in run.path.glob("*"):
+            f.unlink()
+        t = time.perf_counter()
+        br = run_barrier(
+            cfg, block, run, command="benchmarks/reproduce_table1.py --system kinematic"
+        )
+        pipeline = time.perf_counter() - t
+        stages.update(br.stage_seconds)
+        data, cand, final = br.data, br.candidate, br.final
+        if args.write_candidate:
+            args.write_candidate.write_bytes(data)
+        rounds = [e for e in br.rounds if e["round"] >= 1]
+        res.update(
+            {
+                "rounds": len(rounds),
+                "best_round": br.best_round,
+                "seconds_per_round": round(
+                    sum(e["wall_seconds"] for e in rounds) / max(1, len(rounds)), 2
+                ),
+                "first_training_seconds": stages.get("first_training"),
+                "barrier_pipeline_seconds": round(pipeline, 1),
+                "round_log": [
+                    {
+                        k: e[k]
+                        for k in (
+                            "round",
+                            "wall_seconds",
+                            "train_seconds",
+                            "check_seconds",
+                            "epsilon",
+                            "verdict_value",
+                            "uncertified",
+                            "boundary",
+                            "sign_failures",
+                        )
+                    }
+                    for e in br.rounds
+                ],
+                "prepare": br.prepare_stats,
+            }
+        )
+        # the counts actually drawn (rollout states, kNN states), anchors reported apart
+        n_s, n_u = br.prepare_stats["n_safe_rollout_states"], br.prepare_stats["n_unsafe_knn"]
+    else:
+        data = args.candidate.read_bytes()
+        cand = json.loads(data)
+        t = time.perf_counter()
+        final = abfcert.check(data, settings=build_settings(workers=args.workers))
+        stages["final_check"] = round(time.perf_counter() - t, 1)
+        res["candidate"] = str(args.candidate)
+        n_s, n_u = pre.barrier.safe.n_safe, pre.barrier.n_unsafe
+    p = final.predicate
+    eps = p.epsilon.cells
+    sep = p.separation
+    res.update(
+        {
+            "N_s": n_s,
+            "N_u": n_u,
+            "grid_cells": p.grid.total,
+            "mode": p.settings.mode,
+            "depth": p.settings.depth,
+            "certified_percent": None if eps is None else round(100 * (1 - eps), 4),
+            "epsilon_cells": eps,
+            "epsilon_per_class": {c.dim: c.epsilon for c in p.epsilon.per_class},
+            "certified_percent_per_class": {
+                c.dim: None if c.epsilon is None else round(100 * (1 - c.epsilon), 4)
+                for c in p.epsilon.per_class
+            },
+            "epsilon_verdict_value": p.epsilon.verdict_value,
+            "epsilon_area_estimate": p.epsilon.area_estimate,
+            "verdict": f"{p.verdict.evidence} {p.verdict.klass}",
+            "counts": p.counts.model_dump(),
+            "separation_proved": sep.proved,
+            "enclosure_proved": p.enclosure.proved,
+            "safe_holdout_inside_percent": None
+            if sep.safe_holdout_inside.share is None
+            else round(100 * sep.safe_holdout_inside.share, 3),
+            "safe_holdout_states": sep.safe_holdout_inside.count,
+            "safe_set_volume_share": sep.volume_share_estimate,
+            "safe_set_volume_share_bounds": [sep.volume_share_lower, sep.volume_share_upper],
+            "leaking_regions": p.regions_total,
+            "final_check_wall_seconds": p.timings.wall_seconds,
+            "final_check_stages": p.timings.stages,
+        }
+    )
+    if not args.skip_sampled:
+        t = time.perf_counter()
+        res["sampled"] = _sampled(data, args.workers)
+        stages["sampled_check"] = round(time.perf_counter() - t, 1)
+    t = time.perf_counter()
+    res["closed_loop"] = _consistency(cand, final.result, args.trajectories)
+    stages["closed_loop"] = round(time.perf_counter() - t, 1)
+    res["stage_seconds"] = stages
+    res["total_seconds"] = round(
+        sum(v for k, v in stages.items() if k not in ("sampled_check", "closed_loop")), 1
+    )
+    res["load_average_1min_end"] = _load()
+    res["machine"] = (
+        f"{platform.machine()}, {os.cpu_count()} cpus, python {platform.python_version()}"
+    )
+    res["paper"] = PAPER
+    _print(res)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(res, indent=1, allow_nan=False) + "\n")
+    print(f"wrote {args.out}")
+
+
+def _print(r: dict[str, Any]) -> None:
+    def f(x: Any, fmt: str = "{}") -> str:
+        return "–" if x is None else fmt.format(x)
+
+    rows = [
+        ("N_s", PAPER["N_s"], r["N_s"]),
+        ("N_u", PAPER["N_u"], r["N_u"]),
+        ("# of grid cells", PAPER["grid_cells"], r["grid_cells"]),
+        ("time per training round (s)", PAPER["seconds_per_round"], r.get("seconds_per_round")),
+        ("# of retraining rounds", PAPER["rounds"], r.get("rounds")),
+        ("certified % (1 − ε)", PAPER["certified_percent"], r["certified_percent"]),
+        ("mode", PAPER["mode"], f"{r['mode']} (sound), depth {r['depth']}"),
+    ]
+    print(f"{'Kinematic':32s} {'paper':>22s} {'abfcert':>28s}")
+    for name, a, b in rows:
+        print(f"{name:32s} {f(a):>22s} {f(b):>28s}")
+    print(
+        f"{'per class certified %':32s} {'':>22s} {json.dumps(r['certified_percent_per_class']):>28s}"
+    )
+    print(f"{'verdict':32s} {'':>22s} {r['verdict']:>28s}")
+    if "sampled" in r:
+        s = r["sampled"]
+        print(
+            f"{'sampled-mode certified %':32s} {'':>22s} {f(s['certified_percent'], '{:.3f}'):>28s}"
+        )
+    print(
+        f"{'held-out safe states in B ≥ 0 %':32s} {'':>22s} {f(r['safe_holdout_inside_percent']):>28s}"
+    )
+    print(f"{'volume share of B ≥ 0':32s} {'':>22s} {f(r['safe_set_volume_share'], '{:.4f}'):>28s}")
+    for mode, c in r["closed_loop"].items():
+        print(
+            f"closed loop ({mode} κ): {c['trajectories']} trajectories, {c['exits']} exits, "
+            f"{c['exits_through_uncertified_leaves']} through uncertified leaves"
+        )
+    print(
+        f"stage seconds: {json.dumps(r['stage_seconds'])}; total {r['total_seconds']} s; "
+        f"load {r['load_average_1min_start']} → {r['load_average_1min_end']}"
+    )
+
+
+if __name__ == "__main__":
+    main()

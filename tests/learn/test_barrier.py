@@ -1,0 +1,77 @@
+"""Loss (5): zero exactly when the sampled conditions hold with their margins."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from abfcert.learn.barrier import LossWeights, TrainingSet, loss_terms, make_net, to_tensors, train  # noqa: E402
+from abfcert.learn.export import barrier_block  # noqa: E402
+from abfcert.learn.quickcheck import barrier_screen  # noqa: E402
+
+pytestmark = pytest.mark.learn
+LO, HI = np.array([-3.0, -1.0, 24.0]), np.array([3.0, 1.0, 36.0])
+
+
+class Affine(torch.nn.Module):
+    """B(x) = c − x_0 (a known function, to check each term by hand)."""
+
+    def __init__(self, c: float) -> None:
+        super().__init__()
+        self.c = c
+        self.dummy = torch.nn.Linear(1, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.c - x[..., 0]
+
+
+def test_terms_by_hand() -> None:
+    net = Affine(1.0)
+    safe = np.array([[0.0, 0.0, 30.0], [0.95, 0.0, 30.0]])
+    # the worst successor moves +0.01 in d_e
+    succ = np.stack([safe + np.array([0.01, 0, 0]), safe - np.array([0.001, 0, 0])], axis=1)
+    unsafe = np.array([[2.0, 0.0, 30.0], [1.02, 0.0, 30.0]])
+    w = LossWeights(w_s=1, w_u=1, w_l=1, gamma=1.0, m_s=0.1, m_u=0.05, m_l=0.5, l2=0.0)
+    t = loss_terms(net, to_tensors(TrainingSet(safe, succ, unsafe, 0.01)), w)
+    # B(safe) = 1, 0.05: only the second misses m_s by 0.05 → mean 0.025
+    assert float(t["safe"]) == pytest.approx(0.025, abs=1e-6)
+    # B(unsafe) = −1, −0.02: the second misses m_u by 0.03 → 0.015
+    assert float(t["unsafe"]) == pytest.approx(0.015, abs=1e-6)
+    # worst FD Lie = −1 at both; −L − γB + m = 1 − 1 + 0.5 and 1 − 0.05 + 0.5 → mean 0.975
+    assert float(t["lie"]) == pytest.approx(0.975, abs=1e-5)
+
+
+def test_paper_loss_is_zero_on_a_satisfied_set() -> None:
+    net = Affine(1.0)
+    safe = np.array([[0.0, 0.0, 30.0]])
+    succ = np.stack([safe - [0.01, 0, 0]] * 2, axis=1)  # B increases: L = +1
+    unsafe = np.array([[2.0, 0.0, 30.0]])
+    paper = LossWeights(m_s=0.0, m_u=0.0, m_l=0.0, l2=0.0)
+    t = loss_terms(net, to_tensors(TrainingSet(safe, succ, unsafe, 0.01)), paper)
+    assert all(float(v.detach()) == 0.0 for v in t.values())
+
+
+def test_training_separates_a_toy_set() -> None:
+    rng = np.random.default_rng(0)
+    safe = rng.uniform([-1, -0.3, 27], [1, 0.3, 33], size=(400, 3))
+    succ = np.stack([safe * [0.99, 0.99, 1] + [0, 0, 0.0]] * 2, axis=1)  # contracting
+    unsafe = rng.uniform(LO, HI, size=(2000, 3))
+    unsafe = unsafe[
+        (np.abs(unsafe[:, 0]) > 1.6)
+        | (np.abs(unsafe[:, 1]) > 0.5)
+        | (np.abs(unsafe[:, 2] - 30) > 4.5)
+    ]
+    net = make_net(LO, HI, hidden=32)
+    out = train(net, TrainingSet(safe, succ, unsafe, 0.01), LossWeights(), 400, lr=1e-2, batch=512)
+    assert out["safe_inside"] > 0.99 and out["unsafe_outside"] > 0.99
+
+
+def test_screen_gradient_matches_autograd() -> None:
+    net = make_net(LO, HI, hidden=16, seed=1)
+    x = np.random.default_rng(1).uniform(LO, HI, size=(64, 3))
+    _, g = barrier_screen(barrier_block(net), x)
+    xt = torch.tensor(x, dtype=torch.float32, requires_grad=True)
+    net(xt).sum().backward()
+    assert np.allclose(g, xt.grad.numpy(), rtol=1e-4, atol=1e-5)

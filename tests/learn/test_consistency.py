@@ -1,0 +1,56 @@
+"""Closed-loop consistency on a small, fast configuration: every exit of the continuous loop
+from {B ≥ 0} crosses an uncertified leaf of the checker's result."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("sklearn")
+
+import abfcert
+from abfcert.api import build_settings
+from abfcert.learn import candidate as cbuild
+from abfcert.learn.consistency import Leaks, check_consistency
+
+from .helpers import box_barrier, linear_controller, small_instance
+
+pytestmark = pytest.mark.learn
+INSTANCE = small_instance((24, 24, 6))
+
+
+@pytest.fixture(scope="module")
+def checked() -> tuple[dict[str, Any], Any]:
+    # a box-shaped barrier leaks where its faces meet the flow tangentially (θ_e ≈ 0 on the
+    # d_e faces), so there are uncertified leaves and real exits to match
+    cand = cbuild.build(INSTANCE, linear_controller(), box_barrier(shear=0.0))
+    cert = abfcert.check(cbuild.to_bytes(cand), settings=build_settings(depth=1, workers=1))
+    assert cert.predicate.counts.uncertified > 0
+    return cand, cert.result
+
+
+@pytest.mark.parametrize("mode", ["worst", "random"])
+def test_every_exit_crosses_an_uncertified_leaf(
+    checked: tuple[dict[str, Any], Any], mode: str
+) -> None:
+    cand, result = checked
+    c = check_consistency(cand, result, INSTANCE, n=200, duration=2.0, dt=0.02, mode=mode, seed=1)
+    assert c.trajectories >= 200
+    assert len(c.exits) > 0, "the configuration must produce exits, or the test proves nothing"
+    assert c.consistent, [e for e in c.exits if not e.in_uncertified_leaf][:3]
+    for e in c.exits:  # crossings are on B = 0 and the loop really points outwards there
+        assert e.lie <= 1e-6
+
+
+def test_the_check_can_fail(
+    checked: tuple[dict[str, Any], Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With the uncertified leaves hidden, the same exits are reported as inconsistent."""
+    cand, result = checked
+    monkeypatch.setattr(Leaks, "containing", lambda self, x, tol: np.empty(0, np.int64))
+    c = check_consistency(
+        cand, result, INSTANCE, n=200, duration=1.0, dt=0.02, mode="worst", seed=1
+    )
+    assert c.exits and not c.consistent
