@@ -411,7 +411,7 @@ def _assemble(
     ]
 
     # separation and samples
-    def box_check(r) -> cm.BoxCheck:  # type: ignore[no-untyped-def]
+    def box_check(r: BoxResult) -> cm.BoxCheck:
         return cm.BoxCheck(
             index=r.index,
             cells=r.cells,
@@ -419,6 +419,7 @@ def _assemble(
             failed_cells=r.failed_cells,
             worst_bound=_f(r.worst),
             worst_bound_hex=_hex(r.worst),
+            failing_cells=list(r.failing),
         )
 
     samples = cand.samples

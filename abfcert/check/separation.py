@@ -26,6 +26,7 @@ class BoxResult:
     proved: bool
     failed_cells: int
     worst: float | None  # unsafe: the largest upper bound; initial: the smallest lower bound
+    failing: tuple[int, ...] = ()  # flat indices of (at most 100) cells not proved
 
 
 def _full_box(p: Problem, box: Box) -> tuple[list[float], list[float]]:
@@ -69,7 +70,8 @@ def check_box(
     w = None
     if cells.size and proof.worst is not None:
         w = float(proof.worst.max() if unsafe else proof.worst.min())
-    return BoxResult(index, int(all_cells.size), failed == 0, int(failed), w)
+    failing = tuple(int(c) for c in cells[proof.failed[:100]])
+    return BoxResult(index, int(all_cells.size), failed == 0, int(failed), w, failing)
 
 
 def sample_share(p: Problem, points: F64, *, inside: bool) -> float | None:

@@ -136,6 +136,7 @@ class BoxCheck(Strict):
     failed_cells: int
     worst_bound: float | None
     worst_bound_hex: str | None
+    failing_cells: list[int] = Field(default_factory=list, description="first 100 cells not proved")
 
 
 class SampleStats(Strict):
