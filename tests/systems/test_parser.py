@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import random
+
 import pytest
 import sympy
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from abfcert.errors import ExpressionError
@@ -263,6 +265,7 @@ EXPRESSIONS = st.recursive(_LEAVES, _extend, max_leaves=10)
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(EXPRESSIONS)
+@example("-(max(min(pi, (y + 1)), min(0, (y + 1))))")  # found by CI: lazy Min/Max evaluation
 def test_round_trip(text: str) -> None:
     try:
         e = parse(text)
@@ -270,5 +273,23 @@ def test_round_trip(text: str) -> None:
         assume(False)
         raise
     rendered = to_text(e)
-    assert parse(rendered) == e, (text, rendered)
-    assert to_text(parse(rendered)) == rendered
+    back = parse(rendered)
+    if back != e:
+        # sympy evaluates Min/Max with numeric arguments lazily: re-parsing may simplify what
+        # the first parse kept (max(0, pi) → pi). The text must still mean the same function,
+        # and one more round trip must be a fixed point.
+        assert _same_function(back, e), (text, rendered)
+        rendered = to_text(back)
+        back = parse(rendered)
+    assert to_text(back) == rendered
+
+
+def _same_function(a: sympy.Expr, b: sympy.Expr) -> bool:
+    names = sorted(a.free_symbols | b.free_symbols, key=str)
+    rng = random.Random(0)
+    for _ in range(50):
+        point = {s: sympy.Rational(rng.randint(-300, 300), 97) for s in names}
+        va, vb = complex(a.subs(point).evalf(30)), complex(b.subs(point).evalf(30))
+        if abs(va - vb) > 1e-12 * (1 + abs(va)):
+            return False
+    return True
