@@ -103,7 +103,11 @@ def sign_and_write(statement: dict[str, object], private_key: object, path: Path
 
 
 def write_report(
-    envelope: bytes, candidate: bytes | None, path: Path, *, trusted_keys: list[object] | None = None
+    envelope: bytes,
+    candidate: bytes | None,
+    path: Path,
+    *,
+    trusted_keys: list[object] | None = None,
 ) -> None:
     """Render the HTML safety report of a signed certificate (atomically)."""
     from abfcert.report import report_from_envelope

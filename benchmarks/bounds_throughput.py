@@ -3,12 +3,16 @@
 (a) The sound IBP pass over all 742,500 cells of a 150 × 150 × 33 grid: barrier value, its
     gradient, and the controller output (seeded random networks: barrier 3→256 tanh→1 with
     first-layer weight scales 2 and 5, controller 3→128→128→2 ReLU, Kaiming), timed against the
-    same pass without outward rounding.
+    same pass without outward rounding: `rounding_overhead` against the same in-place code
+    (the rounding alone), `rounding_overhead_vs_plain` against a plain one-array-per-operation
+    version (the baseline of the first measurements).
 (b) The sound tight methods on a sample of cells: Taylor-1 gradient, mean-value value bound,
     CROWN controller bound, each width divided by a sampled estimate of the true range
     (a 12³ grid of points per cell, corners included, so the estimate is from inside).
 
-Prints a table and writes benchmarks/results/bounds_throughput.json. One BLAS thread.
+Prints a table and writes benchmarks/results/bounds_throughput.json. One BLAS thread, and the
+allocator settings the checker uses (abfcert.interval.allocator; `--default-allocator` to
+compare).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from abfcert.interval.allocator import keep_freed_memory
 from abfcert.interval.batching import map_fixed_batches
 from abfcert.interval.crown import CrownModel, output_bounds
 from abfcert.interval.mlp import (
@@ -81,7 +86,42 @@ def ibp_pass(barrier, ctrl, lo, hi):  # type: ignore[no-untyped-def]
 
 
 def naive_pass(barrier, ctrl, lo, hi):  # type: ignore[no-untyped-def]
-    """The same IBP without any outward rounding (for the overhead ratio only)."""
+    """The same IBP without any outward rounding (for the overhead ratio only), written in
+    the same in-place style as the sound code so that the ratio measures the rounding alone."""
+
+    def affine(w, b, lo, hi):  # type: ignore[no-untyped-def]
+        c = (lo + hi) @ (0.5 * w.T)
+        c += b
+        r = (hi - lo) @ (0.5 * np.abs(w.T))
+        out_lo = c - r
+        c += r
+        return out_lo, c
+
+    l1, l2 = barrier.layers
+    zl, zh = affine(l1.weight, l1.bias, lo, hi)
+    tl, th = np.tanh(zl), np.tanh(zh)
+    b_lo, b_hi = affine(l2.weight, l2.bias, tl, th)
+    big = np.abs(tl)
+    np.maximum(big, np.abs(th), out=big)
+    small = np.negative(th)
+    np.maximum(small, tl, out=small)
+    np.maximum(small, 0.0, out=small)
+    big *= big
+    np.subtract(1.0, big, out=big)
+    small *= small
+    np.subtract(1.0, small, out=small)
+    g_lo, g_hi = affine((l1.weight * l2.weight[0][:, None]).T, 0.0, big, small)
+    h_lo, h_hi = lo, hi
+    for layer in ctrl.layers:
+        h_lo, h_hi = affine(layer.weight, layer.bias, h_lo, h_hi)
+        if layer.activation.name == "relu":
+            h_lo, h_hi = np.maximum(h_lo, 0), np.maximum(h_hi, 0)
+    return b_lo, b_hi, g_lo, g_hi, h_lo, h_hi
+
+
+def plain_pass(barrier, ctrl, lo, hi):  # type: ignore[no-untyped-def]
+    """The same IBP without rounding, written plainly (one new array per operation): the
+    baseline of the first measurements, kept for comparison."""
     l1, l2 = barrier.layers
     m, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
     zc = m @ l1.weight.T + l1.bias
@@ -171,12 +211,17 @@ def main() -> None:
     ap.add_argument(
         "--ratio-cells", type=int, default=1_000, help="cells with a sampled true range"
     )
+    ap.add_argument(
+        "--default-allocator", action="store_true", help="leave glibc's malloc settings alone"
+    )
     args = ap.parse_args()
+    tuned = False if args.default_allocator else keep_freed_memory()
     barrier, ctrl = networks(2.0)
     wall = time.perf_counter()
     sound = timed(ibp_pass, barrier, ctrl, args.cells)
     wall = time.perf_counter() - wall
     naive = timed(naive_pass, barrier, ctrl, args.cells)
+    plain = timed(plain_pass, barrier, ctrl, args.cells)
     t2 = tightness(2.0, args.sample, args.ratio_cells)
     t5 = tightness(5.0, args.sample, args.ratio_cells)
     res = {
@@ -186,16 +231,25 @@ def main() -> None:
         "cells_per_second": round(args.cells / sound),
         "naive_seconds": round(naive, 3),
         "rounding_overhead": round(sound / naive, 3),
+        "plain_seconds": round(plain, 3),
+        "rounding_overhead_vs_plain": round(sound / plain, 3),
         **{k: round(v, 4) for k, v in t2.items()},
         "scale_5": {k: round(v, 4) for k, v in t5.items()},
         "sample_cells": args.sample,
         "ratio_cells": args.ratio_cells,
+        "allocator": "glibc, freed memory kept (as the checker)" if tuned else "default",
         "timing": "CPU seconds of one process (time.process_time), one BLAS thread",
         "load_average_1min": os.getloadavg()[0],
         "machine": f"{platform.machine()} {os.cpu_count()} cpus, python {platform.python_version()}, numpy {np.__version__}",
     }
     print(f"{'quantity':40s} {'scale 2':>14s} {'scale 5':>14s}")
-    for k in ("cells", "seconds", "cells_per_second", "rounding_overhead"):
+    for k in (
+        "cells",
+        "seconds",
+        "cells_per_second",
+        "rounding_overhead",
+        "rounding_overhead_vs_plain",
+    ):
         print(f"{k:40s} {res[k]!s:>14s}")
     for k, v in t2.items():
         print(f"{k:40s} {v:14.4g} {t5[k]:14.4g}")

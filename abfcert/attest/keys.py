@@ -146,7 +146,9 @@ def example_private_key_path() -> Path:
         key = path.with_suffix(".key")
         if key.is_file():
             return key
-    raise InputError(f"the example private key {EXAMPLE_KEY_NAME}.key is missing from this installation")
+    raise InputError(
+        f"the example private key {EXAMPLE_KEY_NAME}.key is missing from this installation"
+    )
 
 
 def load_example_public_key() -> Ed25519PublicKey:

@@ -40,6 +40,7 @@ from abfcert.check.separation import BoxResult, check_box, sample_share
 from abfcert.check.settings import Settings
 from abfcert.check.verdict import claim_sentence, decide
 from abfcert.check.witness import Witnesses
+from abfcert.interval.allocator import keep_freed_memory
 from abfcert.interval.batching import BATCH_ROWS
 from abfcert.interval.rounding import F64
 from abfcert.schema import certificate as cm
@@ -251,6 +252,7 @@ def check_candidate(
     stage: Callable[[str], None] | None = None,
 ) -> CheckResult:
     """Check a candidate (the exact file bytes) and build the certificate payload."""
+    keep_freed_memory()  # before the pool forks, so the workers inherit it
     s = settings or Settings()
     t0 = time.perf_counter()
     stages: dict[str, float] = {}

@@ -130,16 +130,34 @@ _PAD_D3 = 2.0**-46
 
 def _tanh_value(z: Interval) -> Interval:
     """tanh over z from two library calls, padded by the absolute slack E (|tanh| ≤ 1)."""
-    return Interval(np.maximum(np.tanh(z.lo) - _E, -1.0), np.minimum(np.tanh(z.hi) + _E, 1.0))
+    lo = np.tanh(z.lo)  # the in-place steps below round exactly as max(tanh − E, −1) etc.
+    lo -= _E
+    np.maximum(lo, -1.0, out=lo)
+    hi = np.tanh(z.hi)
+    hi += _E
+    np.minimum(hi, 1.0, out=hi)
+    return Interval(lo, hi)
 
 
 def _tanh_d1_from_value(t: Interval) -> Interval:
-    """tanh′ = 1 − t² from an enclosure t of tanh(z): even, decreasing in |t|."""
-    big = np.maximum(-t.lo, t.hi)
-    small = np.maximum(np.maximum(t.lo, -t.hi), 0.0)
-    return Interval(
-        np.maximum(1.0 - big * big - _PAD_D1, 0.0), np.minimum(1.0 - small * small + _PAD_D1, 1.0)
-    )
+    """tanh′ = 1 − t² from an enclosure t of tanh(z): even, decreasing in |t|.
+
+    With ``big = max(|t|)`` and ``small = min(|t|)`` (0 when t straddles 0):
+    ``[max(1 − big² − pad, 0), min(1 − small² + pad, 1)]``, evaluated in place."""
+    big = np.abs(t.lo)
+    np.maximum(big, np.abs(t.hi), out=big)
+    small = np.negative(t.hi)
+    np.maximum(small, t.lo, out=small)
+    np.maximum(small, 0.0, out=small)
+    big *= big
+    np.subtract(1.0, big, out=big)
+    big -= _PAD_D1
+    np.maximum(big, 0.0, out=big)
+    small *= small
+    np.subtract(1.0, small, out=small)
+    small += _PAD_D1
+    np.minimum(small, 1.0, out=small)
+    return Interval(big, small)
 
 
 def _tanh_d1(z: Interval) -> Interval:

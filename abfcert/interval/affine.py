@@ -81,9 +81,11 @@ class AffineLayer:
 
 def affine_bounds(layer: AffineLayer, lo: F64, hi: F64) -> tuple[F64, F64]:
     """Bounds of ``W* x + b`` for x in the boxes ``[lo, hi]`` (rows: boxes, shape (N, n))."""
+    # in place where it saves a pass over memory; every rounding is as the formulas state
     xc2 = lo + hi
-    xr2 = hi - lo
-    s = xr2 + layer.kappa * np.abs(xc2)
+    s = np.abs(xc2)
+    s *= layer.kappa
+    s += hi - lo
     c = xc2 @ layer.half_t
     c += layer.bias
     r = s @ layer.abs_t
