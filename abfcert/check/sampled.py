@@ -25,15 +25,14 @@ from pathlib import Path
 import numpy as np
 
 from abfcert.attest import write_atomic
-from abfcert.check.bounds import leaf_bounds, value_bounds
+from abfcert.check.bounds import leaf_bounds
 from abfcert.check.cells import (
     CERTIFIED,
-    INSIDE,
-    OUTSIDE,
     UNDECIDED,
     ChunkResult,
     _area,
     _orientation,
+    classify,
     proven_zeros,
 )
 from abfcert.check.grid import Grid
@@ -50,12 +49,11 @@ from abfcert.schema import load_candidate, parse_json, sha256_hex, validate
 from abfcert.schema.transitions import QuerySet, TransitionSet
 
 
-def _boundary_cells(p: Problem, grid: Grid) -> tuple[np.ndarray, F64, F64, F64, F64]:
-    idx = np.arange(grid.n_cells, dtype=np.int64)
-    lo, hi = grid.boxes(idx)
-    b_lo, b_hi = value_bounds(p, lo, hi)
-    status = np.where(b_hi < 0, OUTSIDE, np.where(b_lo > 0, INSIDE, CERTIFIED)).astype(np.uint8)
-    return status, lo, hi, b_lo, b_hi
+def _boundary_cells(p: Problem, grid: Grid) -> tuple[np.ndarray, F64, F64]:
+    """Status of every cell (OUTSIDE / INSIDE / CERTIFIED = boundary candidate) and B bounds,
+    by the interval mode's classification. Always with the default settings, so that the
+    queries written by ``--emit-queries`` and the cells checked later are the same."""
+    return classify(p, grid, Settings(mode="sampled"), np.arange(grid.n_cells, dtype=np.int64))
 
 
 def _vertices(p: Problem) -> F64:
@@ -87,13 +85,13 @@ def _hidden_values(p: Problem, centres: F64) -> F64:
     return out
 
 
-def _queries(p: Problem, grid: Grid, s: Settings) -> tuple[np.ndarray, F64, F64, F64]:
+def _queries(p: Problem, grid: Grid, status: np.ndarray) -> tuple[np.ndarray, F64, F64, F64]:
     """Boundary cells, and per cell × (centre, +δe_i) × W vertex the full query state and w."""
     sc = p.candidate.mode.sampled
     assert sc is not None
-    status, lo, hi, _, _ = _boundary_cells(p, grid)
     cells = np.nonzero(status == CERTIFIED)[0]
-    centres = 0.5 * lo[cells] + 0.5 * hi[cells]
+    lo, hi = grid.boxes(cells)
+    centres = 0.5 * lo + 0.5 * hi
     hidden = _hidden_values(p, centres)
     d = len(p.dims)
     verts = _vertices(p)
@@ -122,7 +120,7 @@ def emit_queries(candidate_bytes: bytes, path: Path) -> int:
         )
     p = compile_candidate(cand)
     grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
-    _, q_states, q_w, _ = _queries(p, grid, Settings(mode="sampled"))
+    _, q_states, q_w, _ = _queries(p, grid, _boundary_cells(p, grid)[0])
     qs = QuerySet(
         candidate_sha256=sha256_hex(candidate_bytes),
         system=cand.system.model,
@@ -174,7 +172,8 @@ def check_sampled(
         )
     grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
     pre = check_preconditions(p)
-    cells, q_states, _, _ = _queries(p, grid, s)
+    status, b_lo, b_hi = _boundary_cells(p, grid)
+    cells, q_states, _, _ = _queries(p, grid, status)
     n_q = q_states.shape[0]
     verts = _vertices(p)
     n_v = verts.shape[0]
@@ -232,7 +231,6 @@ def check_sampled(
     ok = have & np.isfinite(lie) & (lie > s.tau)
 
     # the per-cell arrays in the interval mode's layout
-    status, _, _, b_lo, b_hi = _boundary_cells(p, grid)
     status[cells] = np.where(ok, CERTIFIED, UNDECIDED)
     zero, pair = proven_zeros(p, lo, hi)
     dom_w = p.domain_hi - p.domain_lo
