@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from abfcert.learn.instance import CONTROLS, STATES
+from abfcert.learn.sac import actor_layers, deterministic_actions
 
 
 def _f64(t: Any) -> np.ndarray:
@@ -32,21 +33,10 @@ def _layer(linear: Any, activation: str) -> dict[str, Any]:
 
 def controller_block(model: Any, target_speed: float) -> dict[str, Any]:
     """The deterministic actor of an SB3 ``SAC`` model as the candidate's controller."""
-    import torch
-
-    actor = model.policy.actor
-    if getattr(actor, "use_sde", False):
-        raise ValueError("gSDE actors are not supported")
-    mods = list(actor.latent_pi)
-    layers = []
-    for i, m in enumerate(mods):
-        if isinstance(m, torch.nn.Linear):
-            if i + 1 >= len(mods) or not isinstance(mods[i + 1], torch.nn.ReLU):
-                raise ValueError("latent_pi must alternate Linear and ReLU")
-            layers.append(_layer(m, "relu"))
-        elif not isinstance(m, torch.nn.ReLU):
-            raise ValueError(f"unsupported layer in latent_pi: {type(m).__name__}")
-    layers.append(_layer(actor.mu, "identity"))
+    layers = [
+        {"weights": w.tolist(), "bias": b.tolist(), "activation": act}
+        for w, b, act in actor_layers(model)
+    ]
     space = model.action_space
     return {
         "kind": "mlp",
@@ -66,21 +56,12 @@ def controller_block(model: Any, target_speed: float) -> dict[str, Any]:
 
 
 def sb3_actions_float64(model: Any, states: np.ndarray, target_speed: float) -> np.ndarray:
-    """SB3's deterministic actor run in float64 on states (the reference for tests):
-    ``Actor.forward``'s deterministic path (flatten, latent_pi, mu, tanh) then SB3's
-    ``unscale_action`` and the env's clip."""
-    import copy
-
-    import torch
-
-    actor = copy.deepcopy(model.policy.actor).double()
+    """SB3's deterministic actor run in float64 on states (the reference for tests), then the
+    env's clip."""
     obs = np.atleast_2d(states).astype(np.float64) - np.array([0.0, 0.0, target_speed])
-    with torch.no_grad():
-        t = torch.from_numpy(obs)
-        squashed = torch.tanh(actor.mu(actor.latent_pi(torch.flatten(t, 1)))).numpy()
     low = model.action_space.low.astype(np.float64)
     high = model.action_space.high.astype(np.float64)
-    return np.clip(low + (0.5 * (squashed + 1.0)) * (high - low), low, high)  # type: ignore[no-any-return]
+    return np.clip(deterministic_actions(model, obs), low, high)  # type: ignore[no-any-return]
 
 
 def barrier_block(net: Any) -> dict[str, Any]:

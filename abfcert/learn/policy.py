@@ -121,30 +121,16 @@ def train_policy(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Train SAC; returns the best evaluated controller block and the training log. With
     ``checkpoints`` (a folder), every evaluated controller block is kept there."""
-    import torch
-    from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
     from abfcert.learn.env import KinematicPathTrackingEnv
     from abfcert.learn.export import controller_block
+    from abfcert.learn.sac import make_sac
 
-    torch.set_num_threads(1)
     env = KinematicPathTrackingEnv(
         instance=instance, init_low=cfg.init_low, init_high=cfg.init_high, max_steps=cfg.max_steps
     )
-    model = SAC(
-        "MlpPolicy",
-        env,
-        seed=cfg.seed,
-        learning_rate=cfg.learning_rate,
-        buffer_size=cfg.buffer_size,
-        batch_size=cfg.batch_size,
-        gamma=cfg.gamma,
-        learning_starts=cfg.learning_starts,
-        policy_kwargs={"net_arch": list(cfg.net_arch), "activation_fn": torch.nn.ReLU},
-        device="cpu",
-        verbose=0,
-    )
+    model = make_sac(env, cfg)
     history: list[dict[str, Any]] = []
     best: dict[str, Any] = {}
     t0 = time.monotonic()

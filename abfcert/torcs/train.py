@@ -52,33 +52,20 @@ def train(
 ) -> tuple[MlpPolicy, dict[str, Any]]:
     """Train, keep the best evaluated policy, write it to ``out``; returns it and a log
     (also written to ``log_path`` after every evaluation, so a crash leaves one)."""
-    import torch
-    from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from abfcert.learn.sac import make_sac
     from abfcert.torcs.bridge import Session
     from abfcert.torcs.env import TorcsPathTrackingEnv
     from abfcert.torcs.export import export_actor
     from abfcert.torcs.race import Race
 
-    torch.set_num_threads(1)
     with Session(Race(track=cfg.track)) as probe:
         length = float(probe.state[probe_index("track_length")])
     env = TorcsPathTrackingEnv(
         cfg.track, grid_starts=grid_starts(length, cfg.grid_points), max_steps=cfg.max_steps
     )
-    model = SAC(
-        "MlpPolicy",
-        env,
-        seed=cfg.seed,
-        learning_rate=cfg.learning_rate,
-        buffer_size=cfg.buffer_size,
-        batch_size=cfg.batch_size,
-        gamma=cfg.gamma,
-        learning_starts=cfg.learning_starts,
-        policy_kwargs={"net_arch": list(cfg.net_arch), "activation_fn": torch.nn.ReLU},
-        verbose=0,
-    )
+    model = make_sac(env, cfg)
     history: list[dict[str, Any]] = []
     best: dict[str, Any] = {}
     t0 = time.monotonic()
