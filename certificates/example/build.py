@@ -35,7 +35,10 @@ def build() -> dict[str, object]:
     semi_d = np.sqrt(np.linalg.inv(p)[0, 0])
     p = p * (semi_d / 2.0) ** 2  # d_e semi-axis 2 m
     lam, u = np.linalg.eigh(p)
-    rows = [[float(np.sqrt(lv) * u[0, i]), float(np.sqrt(lv) * u[1, i]), 0.0] for i, lv in enumerate(lam)]
+    rows = [
+        [float(np.sqrt(lv) * u[0, i]), float(np.sqrt(lv) * u[1, i]), 0.0]
+        for i, lv in enumerate(lam)
+    ]
     rows.append([0.0, 0.0, 0.25])  # |v − 30| ≤ 4
     m = get_model("kinematic_bicycle")
     return {
@@ -50,11 +53,21 @@ def build() -> dict[str, object]:
         "system": {
             "model": "kinematic_bicycle",
             "states": list(m.states),
-            "controls": [{"name": "a", "lo": -3.0, "hi": 3.0}, {"name": "delta", "lo": -0.5, "hi": 0.5}],
+            "controls": [
+                {"name": "a", "lo": -3.0, "hi": 3.0},
+                {"name": "delta", "lo": -0.5, "hi": 0.5},
+            ],
             "disturbances": [{"name": "kappa", "lo": -0.01, "hi": 0.01}],
             "parameters": dict(m.parameters),
             "equations": dict(m.equations),
-            "units": {"d_e": "m", "theta_e": "rad", "v": "m/s", "a": "m/s^2", "delta": "rad", "kappa": "1/m"},
+            "units": {
+                "d_e": "m",
+                "theta_e": "rad",
+                "v": "m/s",
+                "a": "m/s^2",
+                "delta": "rad",
+                "kappa": "1/m",
+            },
         },
         "controller": {
             "kind": "analytic",
@@ -69,10 +82,19 @@ def build() -> dict[str, object]:
                 {"weights": [[-1.0, -1.0, -1.0]], "bias": [1.0], "activation": "identity"},
             ],
         },
-        "domain": {"dims": ["d_e", "theta_e", "v"], "lo": [-3.0, -1.0, 24.0], "hi": [3.0, 1.0, 36.0]},
+        "domain": {
+            "dims": ["d_e", "theta_e", "v"],
+            "lo": [-3.0, -1.0, 24.0],
+            "hi": [3.0, 1.0, 36.0],
+        },
         "grid": {"cells": [75, 75, 12]},
-        "unsafe": [{"dims": ["d_e"], "lo": [2.5], "hi": [3.0]}, {"dims": ["d_e"], "lo": [-3.0], "hi": [-2.5]}],
-        "initial": [{"dims": ["d_e", "theta_e", "v"], "lo": [-0.5, -0.1, 29.0], "hi": [0.5, 0.1, 31.0]}],
+        "unsafe": [
+            {"dims": ["d_e"], "lo": [2.5], "hi": [3.0]},
+            {"dims": ["d_e"], "lo": [-3.0], "hi": [-2.5]},
+        ],
+        "initial": [
+            {"dims": ["d_e", "theta_e", "v"], "lo": [-0.5, -0.1, 29.0], "hi": [0.5, 0.1, 31.0]}
+        ],
         "provenance": {
             "created_by": "abfcert developers",
             "command": "python certificates/example/build.py",
