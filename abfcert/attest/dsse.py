@@ -122,6 +122,10 @@ def parse_envelope(data: bytes) -> Envelope:
         raise InputError(f"envelope: duplicate key {repeated[0]!r}")
     if not isinstance(raw, dict):
         raise InputError(f"envelope must be a JSON object, not {type(raw).__name__}")
+    if "payload" not in raw and {"system", "barrier"} <= raw.keys():
+        raise InputError(
+            "this is a candidate, not a certificate (give the candidate with --candidate)"
+        )
     try:
         return Envelope.model_validate(raw)
     except ValidationError as exc:

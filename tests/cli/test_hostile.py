@@ -173,3 +173,10 @@ def test_bad_certificates_exit_2(runner: CliRunner, tmp_path: Path) -> None:
         res = runner.invoke(cli, ["verify", str(p)])
         assert res.exit_code == 2, res.output
         assert "Traceback" not in res.output
+
+
+def test_a_candidate_given_as_certificate_is_named(runner: CliRunner, tmp_path: Path) -> None:
+    p = _write(tmp_path, stable())
+    res = runner.invoke(cli, ["verify", str(p)])
+    assert res.exit_code == 2, res.output
+    assert "this is a candidate, not a certificate" in res.output
