@@ -16,27 +16,20 @@ from typing import Any
 import numpy as np
 
 from abfcert.learn.instance import CONTROLS, STATES
-from abfcert.learn.sac import actor_layers, deterministic_actions
+from abfcert.learn.sac import actor_layers, deterministic_actions, to_float64
 
 
-def _f64(t: Any) -> np.ndarray:
-    return t.detach().cpu().double().numpy().copy()  # type: ignore[no-any-return]
+def _layer(weight: np.ndarray, bias: np.ndarray, activation: str) -> dict[str, Any]:
+    return {"weights": weight.tolist(), "bias": bias.tolist(), "activation": activation}
 
 
-def _layer(linear: Any, activation: str) -> dict[str, Any]:
-    return {
-        "weights": _f64(linear.weight).tolist(),
-        "bias": _f64(linear.bias).tolist(),
-        "activation": activation,
-    }
+def _linear(linear: Any, activation: str) -> dict[str, Any]:
+    return _layer(to_float64(linear.weight), to_float64(linear.bias), activation)
 
 
 def controller_block(model: Any, target_speed: float) -> dict[str, Any]:
     """The deterministic actor of an SB3 ``SAC`` model as the candidate's controller."""
-    layers = [
-        {"weights": w.tolist(), "bias": b.tolist(), "activation": act}
-        for w, b, act in actor_layers(model)
-    ]
+    layers = [_layer(w, b, act) for w, b, act in actor_layers(model)]
     space = model.action_space
     return {
         "kind": "mlp",
@@ -66,12 +59,12 @@ def sb3_actions_float64(model: Any, states: np.ndarray, target_speed: float) -> 
 
 def barrier_block(net: Any) -> dict[str, Any]:
     """A :class:`~abfcert.learn.barrier.BarrierNet` as the candidate's barrier block."""
-    offset = net.offset.detach().cpu().double().numpy()
-    scale = net.scale.detach().cpu().double().numpy()
+    offset = to_float64(net.offset)
+    scale = to_float64(net.scale)
     return {
         "inputs": [
             {"source": s, "offset": float(o), "scale": float(c)}
             for s, o, c in zip(STATES, offset, scale, strict=True)
         ],
-        "layers": [_layer(net.hidden, "tanh"), _layer(net.out, "identity")],
+        "layers": [_linear(net.hidden, "tanh"), _linear(net.out, "identity")],
     }

@@ -67,10 +67,10 @@ def actor_layers(model: Any) -> list[tuple[np.ndarray, np.ndarray, str]]:
         if isinstance(m, torch.nn.Linear):
             if i + 1 >= len(mods) or not isinstance(mods[i + 1], torch.nn.ReLU):
                 raise ValueError("latent_pi must alternate Linear and ReLU")
-            layers.append((_f64(m.weight), _f64(m.bias), "relu"))
+            layers.append((to_float64(m.weight), to_float64(m.bias), "relu"))
         elif not isinstance(m, torch.nn.ReLU):
             raise ValueError(f"unsupported layer in latent_pi: {type(m).__name__}")
-    layers.append((_f64(actor.mu.weight), _f64(actor.mu.bias), "identity"))
+    layers.append((to_float64(actor.mu.weight), to_float64(actor.mu.bias), "identity"))
     return layers
 
 
@@ -91,5 +91,6 @@ def deterministic_actions(model: Any, obs: np.ndarray) -> np.ndarray:
     return low + (0.5 * (squashed + 1.0)) * (high - low)  # type: ignore[no-any-return]
 
 
-def _f64(t: Any) -> np.ndarray:
+def to_float64(t: Any) -> np.ndarray:
+    """A torch tensor as a float64 numpy array (float32 → float64 is exact)."""
     return t.detach().cpu().double().numpy().copy()  # type: ignore[no-any-return]
