@@ -85,38 +85,52 @@ def ibp_pass(barrier, ctrl, lo, hi):  # type: ignore[no-untyped-def]
     return b_lo, b_hi, g_lo[:, 0], g_hi[:, 0], c[0], c[1]
 
 
-def naive_pass(barrier, ctrl, lo, hi):  # type: ignore[no-untyped-def]
+def naive_pass_for(barrier, ctrl):  # type: ignore[no-untyped-def]
     """The same IBP without any outward rounding (for the overhead ratio only), written in
-    the same in-place style as the sound code so that the ratio measures the rounding alone."""
+    the same in-place style as the sound code, with its constants prepared once as the sound
+    code's are, so that the ratio measures the rounding alone."""
 
-    def affine(w, b, lo, hi):  # type: ignore[no-untyped-def]
-        c = (lo + hi) @ (0.5 * w.T)
-        c += b
-        r = (hi - lo) @ (0.5 * np.abs(w.T))
+    def consts(w, b):  # type: ignore[no-untyped-def]
+        return np.ascontiguousarray(0.5 * w.T), np.ascontiguousarray(0.5 * np.abs(w.T)), b
+
+    l1, l2 = barrier.layers
+    k1, k2 = consts(l1.weight, l1.bias), consts(l2.weight, l2.bias)
+    kg = consts((l1.weight * l2.weight[0][:, None]).T, 0.0)  # ∇B = σ′(z) · (W2ᵀ ⊙ W1)
+    kc = [
+        (consts(layer.weight, layer.bias), layer.activation.name == "relu") for layer in ctrl.layers
+    ]
+
+    def affine(k, lo, hi):  # type: ignore[no-untyped-def]
+        half, abs_half, bias = k
+        c = (lo + hi) @ half
+        c += bias
+        r = (hi - lo) @ abs_half
         out_lo = c - r
         c += r
         return out_lo, c
 
-    l1, l2 = barrier.layers
-    zl, zh = affine(l1.weight, l1.bias, lo, hi)
-    tl, th = np.tanh(zl), np.tanh(zh)
-    b_lo, b_hi = affine(l2.weight, l2.bias, tl, th)
-    big = np.abs(tl)
-    np.maximum(big, np.abs(th), out=big)
-    small = np.negative(th)
-    np.maximum(small, tl, out=small)
-    np.maximum(small, 0.0, out=small)
-    big *= big
-    np.subtract(1.0, big, out=big)
-    small *= small
-    np.subtract(1.0, small, out=small)
-    g_lo, g_hi = affine((l1.weight * l2.weight[0][:, None]).T, 0.0, big, small)
-    h_lo, h_hi = lo, hi
-    for layer in ctrl.layers:
-        h_lo, h_hi = affine(layer.weight, layer.bias, h_lo, h_hi)
-        if layer.activation.name == "relu":
-            h_lo, h_hi = np.maximum(h_lo, 0), np.maximum(h_hi, 0)
-    return b_lo, b_hi, g_lo, g_hi, h_lo, h_hi
+    def run(_barrier, _ctrl, lo, hi):  # type: ignore[no-untyped-def]
+        zl, zh = affine(k1, lo, hi)
+        tl, th = np.tanh(zl), np.tanh(zh)
+        b_lo, b_hi = affine(k2, tl, th)
+        big = np.abs(tl)
+        np.maximum(big, np.abs(th), out=big)
+        small = np.negative(th)
+        np.maximum(small, tl, out=small)
+        np.maximum(small, 0.0, out=small)
+        big *= big
+        np.subtract(1.0, big, out=big)
+        small *= small
+        np.subtract(1.0, small, out=small)
+        g_lo, g_hi = affine(kg, big, small)
+        h_lo, h_hi = lo, hi
+        for k, relu in kc:
+            h_lo, h_hi = affine(k, h_lo, h_hi)
+            if relu:
+                h_lo, h_hi = np.maximum(h_lo, 0), np.maximum(h_hi, 0)
+        return b_lo, b_hi, g_lo, g_hi, h_lo, h_hi
+
+    return run
 
 
 def plain_pass(barrier, ctrl, lo, hi):  # type: ignore[no-untyped-def]
@@ -220,7 +234,7 @@ def main() -> None:
     wall = time.perf_counter()
     sound = timed(ibp_pass, barrier, ctrl, args.cells)
     wall = time.perf_counter() - wall
-    naive = timed(naive_pass, barrier, ctrl, args.cells)
+    naive = timed(naive_pass_for(barrier, ctrl), barrier, ctrl, args.cells)
     plain = timed(plain_pass, barrier, ctrl, args.cells)
     t2 = tightness(2.0, args.sample, args.ratio_cells)
     t5 = tightness(5.0, args.sample, args.ratio_cells)
