@@ -1,4 +1,4 @@
-"""The public file formats: candidates, certificates, transition and query sets."""
+"""The public file formats: candidates, certificates, monitors, transition and query sets."""
 
 from __future__ import annotations
 

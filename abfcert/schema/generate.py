@@ -9,6 +9,7 @@ from pydantic import BaseModel
 
 from abfcert.schema.candidate import Candidate
 from abfcert.schema.certificate import Statement
+from abfcert.schema.monitor import MonitorStatement
 from abfcert.schema.transitions import QuerySet, TransitionSet
 
 SCHEMAS: dict[str, type[BaseModel]] = {
@@ -16,6 +17,7 @@ SCHEMAS: dict[str, type[BaseModel]] = {
     "certificate.schema.json": Statement,
     "transitions.schema.json": TransitionSet,
     "queries.schema.json": QuerySet,
+    "monitor.schema.json": MonitorStatement,
 }
 
 

@@ -1,0 +1,90 @@
+"""Backward propagation over the grid: the first period in which danger may be reached.
+
+Inputs. ``danger`` marks the *dangerous* cells: those the certificate did not decide inside
+``{B > 0}`` or certified (outside cells, undecided and violating boundary cells). Every other
+cell c is covered by boxes b (``owner[b] = c``; the boxes of a cell tile it), each with
+
+* ``first[b]``: the tube of b over one period (:mod:`abfcert.monitor.enclosure`) may leave the
+  domain, meets a dangerous cell, or no enclosure was proved;
+* ``[k_lo[b], k_hi[b]]``: the index box of the cells met by b's endpoint enclosure.
+
+Levels. ``L(c) = 0`` for dangerous cells; otherwise ``L(c) = 1`` if some box of c has
+``first``, else ``L(c) = 1 + min { L(c') : c' met by the endpoint of some box of c }``, capped at
+``N + 1`` ("not within N"). Computed breadth first: at round k a cell not yet levelled gets k
+when one of its boxes meets a cell of level ≤ k − 1 (counted with a summed-area table).
+
+Soundness (what a level guarantees). Let x(0) lie in a cell c with ``L(c) = ℓ ≥ 1`` and let
+``x_j = x(jΔt)`` along any solution of the loop (any disturbance in W, hidden states in H).
+By induction x_j lies in a cell c_j with ``L(c_j) ≥ ℓ − j`` for j ≤ ℓ − 1: x_j lies in some
+box b of c_j (they tile it); if ``L(c_j) ≥ 2`` then b has no ``first`` flag, so x_{j+1} lies in
+b's endpoint enclosure, inside the domain, hence in one of the cells that box meets (the cells
+tile the domain), each of level ≥ ``L(c_j) − 1``. For j ≤ ℓ − 2, ``L(c_j) ≥ 2``, so the whole
+path over ``[jΔt, (j+1)Δt]`` lies in b's tube, which stays in the domain and meets no
+dangerous (closed) cell. Hence: **over the first ℓ − 1 periods the trajectory never touches a
+dangerous cell or leaves the domain** — the monitor's "safe for ℓ − 1 steps".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from abfcert.monitor.counting import box_counts, summed_area
+
+LEVEL_DTYPE = np.uint8
+MAX_STEPS = 254  # levels 0 … N + 1 fit in a byte
+
+
+def propagate(
+    danger: np.ndarray,
+    shape: tuple[int, ...],
+    owner: np.ndarray,
+    first: np.ndarray,
+    k_lo: np.ndarray,
+    k_hi: np.ndarray,
+    steps: int,
+) -> np.ndarray:
+    """Levels 0 … ``steps`` + 1 per cell (flat, C order); see the module doc."""
+    if not 1 <= steps <= MAX_STEPS:
+        raise ValueError(f"steps must be in 1 … {MAX_STEPS}")
+    n = int(np.prod(shape))
+    beyond = steps + 1
+    covered = np.zeros(n, dtype=bool)
+    covered[owner] = True
+    if not (covered | danger).all():
+        raise ValueError("every cell that is not dangerous needs at least one box")
+    level = np.full(n, beyond, dtype=LEVEL_DTYPE)
+    level[danger] = 0
+    hit_first = np.zeros(n, dtype=bool)
+    hit_first[owner[first]] = True
+    level[hit_first & ~danger] = 1
+    pending = np.flatnonzero(level[owner] == beyond)
+    for k in range(2, beyond):
+        if pending.size == 0:
+            break
+        table = summed_area((level <= k - 1).reshape(shape))
+        hits = box_counts(table, k_lo[pending], k_hi[pending]) > 0
+        if not hits.any():
+            break  # the set of levels ≤ k − 1 no longer grows: nothing further is reached
+        level[owner[pending[hits]]] = k
+        pending = pending[level[owner[pending]] == beyond]
+    return level
+
+
+def marking_boxes(
+    level: np.ndarray,
+    shape: tuple[int, ...],
+    owner: np.ndarray,
+    first: np.ndarray,
+    k_lo: np.ndarray,
+    k_hi: np.ndarray,
+    steps: int,
+) -> np.ndarray:
+    """Boxes that give their (not dangerous) cell a level ≤ ``steps``: a ``first`` flag, or an
+    endpoint meeting a cell of level ≤ ``steps − 1``. Refining these may raise the level."""
+    own = level[owner]
+    marked = (own >= 1) & (own <= steps)
+    table = summed_area((level <= steps - 1).reshape(shape))
+    cand = np.flatnonzero(marked & ~first)
+    out = marked & first
+    out[cand] = box_counts(table, k_lo[cand], k_hi[cand]) > 0
+    return np.asarray(out, dtype=bool)
