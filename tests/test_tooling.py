@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-STRICT = ["schema", "systems", "interval", "check", "attest"]
+STRICT = ["schema", "systems", "interval", "check", "attest", "monitor"]
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:

@@ -9,7 +9,16 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CHECKER_SIDE = ("schema", "systems", "interval", "check", "attest", "report", "drivers")
+CHECKER_SIDE = (
+    "schema",
+    "systems",
+    "interval",
+    "check",
+    "attest",
+    "report",
+    "drivers",
+    "monitor",
+)
 FORBIDDEN = (
     "torch",
     "gymnasium",

@@ -31,6 +31,7 @@ out = Console(highlight=False, soft_wrap=True)
 
 
 _LAZY = {
+    "monitor": ("abfcert.monitor.cli", "monitor", "Runtime safety monitor: build, run a trace"),
     "torcs": ("abfcert.torcs.cli", "torcs", "TORCS simulator setup and tools (the torcs extra)"),
     "train": (
         "abfcert.learn.cli",
