@@ -30,8 +30,12 @@ Method (interval Picard iteration on m sub-periods ``[t_j, t_{j+1}]``, ``t_0 = 0
    ``PICARD_ITERATIONS`` times; a row where it never passes (or where a bound is not
    finite, e.g. f is unbounded because E left the domain) is reported as *failed*.
 2. *Contraction.* The solution lies in C, so also in ``C ∩ (X_j + [0, h_j]·F(C))``.
-3. *Endpoint.* ``x(t_{j+1}) = x(t_j) + ∫ f ∈ X_j + h_j·F(T_j)`` with T_j the contracted
-   tube; intersected with T_j. This is ``X_{j+1}``.
+3. *Monotonicity.* Where a component of F over that tube has one sign, ``f_i ≥ 0`` say, the
+   component never decreases: ``x_i(t) = x_i(t_j) + ∫ f_i ≥ x_i(t_j) ≥ lo_i`` exactly, so the
+   tube's lower bound is raised to ``lo_i`` (no rounding involved); likewise for ``f_i ≤ 0``.
+   This keeps a state that does not move along a dimension exactly inside its cell there.
+4. *Endpoint.* ``x(t_{j+1}) = x(t_j) + ∫ f ∈ X_j + h_j·F(T_j)`` with T_j the tube of 2–3;
+   intersected with T_j. This is ``X_{j+1}``.
 
 ``T`` is the hull of the sub-period tubes; ``X⁺ = X_m``. Every interval operation is
 outward-rounded (:mod:`abfcert.interval`), so the enclosures hold for the real-number flow,
@@ -146,9 +150,14 @@ def _sub_period(
         t = Interval(np.maximum(t.lo, c2.lo), np.minimum(t.hi, c2.hi))
         ft = _f_over(p, vl, vh, t.lo, t.hi, ul, uh)
         end = x[good] + h * ft
-        tube_lo[good], tube_hi[good] = t.lo, t.hi
-        end_lo[good] = np.maximum(end.lo, t.lo)
-        end_hi[good] = np.minimum(end.hi, t.hi)
+        # monotonicity: a velocity of one sign over the tube moves the state one way only
+        # (exact, no rounding: x_i(t) = x_i(t_j) + ∫ f_i ≥ x_i(t_j) when f_i ≥ 0)
+        rises, falls = ft.lo >= 0.0, ft.hi <= 0.0
+        t_lo = np.where(rises, np.maximum(t.lo, x.lo[good]), t.lo)
+        t_hi = np.where(falls, np.minimum(t.hi, x.hi[good]), t.hi)
+        tube_lo[good], tube_hi[good] = t_lo, t_hi
+        end_lo[good] = np.maximum(end.lo, t_lo)
+        end_hi[good] = np.minimum(end.hi, t_hi)
     ok &= np.isfinite(end_lo).all(axis=1) & np.isfinite(end_hi).all(axis=1)
     return Interval(tube_lo, tube_hi), Interval(end_lo, end_hi), ok
 

@@ -2,12 +2,16 @@
 enclosures themselves.
 
 On a deterministic sample of the cells that are not dangerous (evenly spaced in cell order),
-the one-period enclosure's growth per dimension, ``g_i = median(width of the endpoint −
-width of the cell)``, measures how far a state can move in a period relative to its cell.
-Starting from factors 1, the dimension with the largest ``cell width / (r_i · g_i)`` is
-doubled while that ratio is at least 2 (a sub-cell would still be at least a period's growth),
-the factor stays ≤ ``MAX_FACTOR``, and the number of sub-cells to bound stays within
-``budget``. Any factors are sound; these only decide how tight and how costly the levels are.
+the one-period endpoint enclosure *pokes* out of its cell by ``g_i = median(max(0, lo_i −
+end_lo_i) + max(0, end_hi_i − hi_i))`` along dimension i. A poke much smaller than the cell
+is what makes propagation over cells spread danger a whole cell per period; a dimension whose
+median cell does not poke out at all needs no sub-cells. Starting from factors 1, the poking
+dimension with the largest ``cell width / (r_i · g_i)`` is doubled while that ratio is at
+least ``1/2`` — so a sub-cell ends up between a quarter and a half of a period's poke, and
+propagation, which advances a whole number of sub-cells per period, overstates the motion by
+at most about half — the factor stays ≤ ``MAX_FACTOR``, and the number of sub-cells to bound
+stays within ``budget``. Any factors are
+sound; these only decide how tight and how costly the levels are.
 """
 
 from __future__ import annotations
@@ -21,13 +25,12 @@ from abfcert.monitor.enclosure import one_step
 
 SAMPLE = 1000
 MAX_FACTOR = 64
+MIN_RATIO = 0.5
 
 
-def growth(
-    p: Problem, lo: F64, hi: F64, u: tuple[F64, F64], dt: float, substeps: int
-) -> F64 | None:
-    """Median one-period growth of the enclosure per dimension over a sample of the boxes,
-    ``None`` when no enclosure in the sample was proved."""
+def poke(p: Problem, lo: F64, hi: F64, u: tuple[F64, F64], dt: float, substeps: int) -> F64 | None:
+    """Median one-period poke of the endpoint enclosure out of its box per dimension over a
+    sample of the boxes, ``None`` when no enclosure in the sample was proved."""
     n = lo.shape[0]
     pick = np.unique(np.linspace(0, n - 1, min(SAMPLE, n)).astype(np.int64))
     a, b = lo[pick], hi[pick]
@@ -35,8 +38,8 @@ def growth(
     st = one_step(p, v_lo, v_hi, a, b, u[0][pick], u[1][pick], dt, substeps)
     if not st.ok.any():
         return None
-    g = (st.end_hi - st.end_lo - (b - a))[st.ok]
-    return np.asarray(np.median(g, axis=0), dtype=np.float64)
+    out = np.maximum(a - st.end_lo, 0.0) + np.maximum(st.end_hi - b, 0.0)
+    return np.asarray(np.median(out[st.ok], axis=0), dtype=np.float64)
 
 
 def auto_factors(
@@ -54,14 +57,15 @@ def auto_factors(
     r = np.ones(d, dtype=np.int64)
     if n == 0:
         return tuple(int(x) for x in r)
-    g = growth(p, lo, hi, u, dt, substeps)
+    g = poke(p, lo, hi, u, dt, substeps)
     if g is None:
         return tuple(int(x) for x in r)
     width = np.median(hi - lo, axis=0)
-    g = np.maximum(g, 1e-9 * width)
+    moving = g > 0
+    g = np.where(moving, g, 1.0)
     while n * int(np.prod(r)) * 2 <= budget:
         ratio = width / (r * g)
-        ratio[(ratio < 2) | (r * 2 > MAX_FACTOR)] = -np.inf
+        ratio[~moving | (ratio < MIN_RATIO) | (r * 2 > MAX_FACTOR)] = -np.inf
         i = int(np.argmax(ratio))
         if not np.isfinite(ratio[i]):
             break

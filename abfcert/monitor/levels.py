@@ -6,19 +6,22 @@ cell c is covered by boxes b (``owner[b] = c``; the boxes of a cell tile it), ea
 
 * ``first[b]``: the tube of b over one period (:mod:`abfcert.monitor.enclosure`) may leave the
   domain, meets a dangerous cell, or no enclosure was proved;
-* ``[k_lo[b], k_hi[b]]``: the index box of the cells met by b's endpoint enclosure.
+* ``[k_lo[b], k_hi[b]]``: an index box of cells such that every point of b's endpoint
+  enclosure lies in one of them (the cells whose interior it meets).
 
 Levels. ``L(c) = 0`` for dangerous cells; otherwise ``L(c) = 1`` if some box of c has
 ``first``, else ``L(c) = 1 + min { L(c') : c' met by the endpoint of some box of c }``, capped at
-``N + 1`` ("not within N"). Computed breadth first: at round k a cell not yet levelled gets k
-when one of its boxes meets a cell of level ≤ k − 1 (counted with a summed-area table).
+``N + 1`` ("not within N"). Computed breadth first: at round k = 1, 2, … a cell not yet
+levelled gets k when one of its boxes meets a cell of level ≤ k − 1 (counted with a
+summed-area table). (An endpoint lies in its tube, so an endpoint meeting a dangerous cell
+comes with a ``first`` flag; round 1 only makes the function exact for any input.)
 
 Soundness (what a level guarantees). Let x(0) lie in a cell c with ``L(c) = ℓ ≥ 1`` and let
 ``x_j = x(jΔt)`` along any solution of the loop (any disturbance in W, hidden states in H).
 By induction x_j lies in a cell c_j with ``L(c_j) ≥ ℓ − j`` for j ≤ ℓ − 1: x_j lies in some
 box b of c_j (they tile it); if ``L(c_j) ≥ 2`` then b has no ``first`` flag, so x_{j+1} lies in
-b's endpoint enclosure, inside the domain, hence in one of the cells that box meets (the cells
-tile the domain), each of level ≥ ``L(c_j) − 1``. For j ≤ ℓ − 2, ``L(c_j) ≥ 2``, so the whole
+b's endpoint enclosure, inside the domain, hence in one of the cells of b's index box, each of
+level ≥ ``L(c_j) − 1``. For j ≤ ℓ − 2, ``L(c_j) ≥ 2``, so the whole
 path over ``[jΔt, (j+1)Δt]`` lies in b's tube, which stays in the domain and meets no
 dangerous (closed) cell. Hence: **over the first ℓ − 1 periods the trajectory never touches a
 dangerous cell or leaves the domain** — the monitor's "safe for ℓ − 1 steps".
@@ -58,13 +61,13 @@ def propagate(
     hit_first[owner[first]] = True
     level[hit_first & ~danger] = 1
     pending = np.flatnonzero(level[owner] == beyond)
-    for k in range(2, beyond):
+    for k in range(1, beyond):
         if pending.size == 0:
             break
         table = summed_area((level <= k - 1).reshape(shape))
         hits = box_counts(table, k_lo[pending], k_hi[pending]) > 0
-        if not hits.any():
-            break  # the set of levels ≤ k − 1 no longer grows: nothing further is reached
+        if not hits.any() and (k > 1 or not hit_first.any()):
+            break  # the set of levels ≤ k no longer grows: nothing further is reached
         level[owner[pending[hits]]] = k
         pending = pending[level[owner[pending]] == beyond]
     return level

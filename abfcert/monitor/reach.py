@@ -9,7 +9,9 @@ For boxes X over the domain dimensions (base cells or their sub-boxes):
 * the enclosure (:func:`abfcert.monitor.enclosure.one_step`) gives the tube and the endpoint;
 * ``first``: no enclosure, or the tube or the endpoint leaves the domain, or the tube meets a
   dangerous cell (a summed-area count over the cells it meets);
-* the endpoint's index box on the grid.
+* the endpoint's index box on the grid: the cells whose interior it meets (a strict
+  footprint, :mod:`abfcert.monitor.footprint`) — the state at the next sampling instant lies
+  in one of them.
 
 Every bound computation that uses matrix products runs on fixed row batches
 (:func:`abfcert.interval.batching.map_fixed_batches`), so a box's result depends on that box
@@ -71,7 +73,7 @@ def reach(
     v_lo, v_hi = variable_boxes(p, lo, hi)
     step = one_step(p, v_lo, v_hi, lo, hi, u_lo, u_hi, dt, substeps)
     tube = footprint(grid, step.tube_lo, step.tube_hi)
-    end = footprint(grid, step.end_lo, step.end_hi)
+    end = footprint(grid, step.end_lo, step.end_hi, strict=True)
     first = ~step.ok | tube.leaves | end.leaves
     ok = np.flatnonzero(~first)
     first[ok] = box_counts(danger_table, tube.k_lo[ok], tube.k_hi[ok]) > 0
