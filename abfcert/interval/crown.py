@@ -160,7 +160,7 @@ def _finite_lower(x: F64) -> F64:
     return np.where(np.isnan(x), -np.inf, x)
 
 
-def _backward(
+def _backward_terms(
     model: CrownModel,
     target: int,
     a: F64,
@@ -168,16 +168,12 @@ def _backward(
     bounds: list[_Bounds],
     lo: F64,
     hi: F64,
-) -> F64:
-    """Lower bounds of ``A h_{target−1} + c`` over the boxes by CROWN (generic, per-cell A)."""
+) -> tuple[F64, F64, F64]:
+    """CROWN's linear lower bound of ``A h_{target−1} + c`` (target ≥ 2) over each box, as
+    float coefficients ``coef`` (N, K, n), constants ``const`` (N, K) and ``err`` (N, K): for
+    every x in the box, ``coef·x + const − err ≤ A h_{target−1}(x) + c`` in real arithmetic."""
     net = model.net
     x_mag = np.maximum(np.abs(lo), np.abs(hi))
-    if target == 1:  # affine in the input
-        lam = np.broadcast_to(a.T[:, None, :], (a.shape[1], lo.shape[0], a.shape[0]))
-        err = up(gamma(a.shape[1] + 2) * np.abs(c) + FLOOR)
-        return _finite_lower(down(down(linear_lower(lam, lo, hi) + c) - err))
-    if target == 2:
-        return _folded_first_layer(model, a, c, bounds[0], lo, hi)
     n_rows = lo.shape[0]
     coef = np.broadcast_to(a, (n_rows, *a.shape))
     const = np.broadcast_to(c, (n_rows, a.shape[0])).copy()
@@ -203,17 +199,36 @@ def _backward(
         )
         coef = coef_relaxed @ layer.weight
     err += up(np.abs(const) * gamma(2 * target + 4) + FLOOR)  # the additions into const
+    return coef, const, err
+
+
+def _backward(
+    model: CrownModel,
+    target: int,
+    a: F64,
+    c: F64,
+    bounds: list[_Bounds],
+    lo: F64,
+    hi: F64,
+) -> F64:
+    """Lower bounds of ``A h_{target−1} + c`` over the boxes by CROWN (generic, per-cell A)."""
+    if target == 1:  # affine in the input
+        lam = np.broadcast_to(a.T[:, None, :], (a.shape[1], lo.shape[0], a.shape[0]))
+        err = up(gamma(a.shape[1] + 2) * np.abs(c) + FLOOR)
+        return _finite_lower(down(down(linear_lower(lam, lo, hi) + c) - err))
+    if target == 2:
+        return _folded_first_layer(model, a, c, bounds[0], lo, hi)
+    coef, const, err = _backward_terms(model, target, a, c, bounds, lo, hi)
     lin = linear_lower(np.moveaxis(coef, 2, 0), lo, hi)
     return _finite_lower(down(down(lin + const) - up(err)))
 
 
-def output_bounds(model: CrownModel, lo: F64, hi: F64) -> tuple[F64, F64]:
-    """CROWN bounds of the network output over the boxes (N, out), intersected with IBP."""
+def _hidden_bounds(model: CrownModel, lo: F64, hi: F64, layers: int) -> list[_Bounds]:
+    """Pre-activation bounds of the first ``layers`` layers over the boxes (CROWN ∩ IBP)."""
     net = model.net
     bounds: list[_Bounds] = []
     h_lo, h_hi = lo, hi
-    n_layers = len(net.layers)
-    for t in range(1, n_layers + 1):
+    for t in range(1, layers + 1):
         layer = net.layers[t - 1]
         z_lo, z_hi = affine_bounds(layer.affine, h_lo, h_hi)  # IBP
         if t >= 2:
@@ -231,4 +246,66 @@ def output_bounds(model: CrownModel, lo: F64, hi: F64) -> tuple[F64, F64]:
         bounds.append(_Bounds(z_lo, z_hi))
         h = layer.activation.value(Interval(z_lo, z_hi))
         h_lo, h_hi = h.lo, h.hi
-    return h_lo, h_hi
+    return bounds
+
+
+def output_bounds(model: CrownModel, lo: F64, hi: F64) -> tuple[F64, F64]:
+    """CROWN bounds of the network output over the boxes (N, out), intersected with IBP."""
+    last = _hidden_bounds(model, lo, hi, len(model.net.layers))[-1]
+    h = model.net.layers[-1].activation.value(Interval(last.z_lo, last.z_hi))
+    return h.lo, h.hi
+
+
+@dataclass(frozen=True)
+class LinearBounds:
+    """Linear bounds of the last layer's pre-activation ``z`` that hold over whole boxes:
+    for every x in the box of row i, ``lower·x + lower_const ≤ z(x) ≤ upper·x + upper_const``
+    in real arithmetic (float coefficients; the rounding of the CROWN products is already
+    taken off the constants, rounded outward). Evaluated over any sub-box by
+    :func:`linear_bounds_over`, they bound z there, usually much tighter than the box's own
+    interval bounds — without another CROWN pass. ``z_lo, z_hi`` are the box's bounds."""
+
+    lower: F64  # (N, out, n)
+    lower_const: F64  # (N, out)
+    upper: F64
+    upper_const: F64
+    z_lo: F64
+    z_hi: F64
+
+
+def output_linear_bounds(model: CrownModel, lo: F64, hi: F64) -> LinearBounds:
+    """CROWN's linear bounds of the last pre-activation over each box (see :class:`LinearBounds`)."""
+    net = model.net
+    n_layers = len(net.layers)
+    bounds = _hidden_bounds(model, lo, hi, n_layers)
+    layer = net.layers[-1]
+    w, bias = layer.weight, layer.bias
+    k = w.shape[0]
+    a, c = np.concatenate([w, -w]), np.concatenate([bias, -bias])
+    if n_layers == 1:
+        coef = np.broadcast_to(a, (lo.shape[0], *a.shape))
+        const = np.broadcast_to(c, (lo.shape[0], a.shape[0]))
+        err = np.broadcast_to(up(gamma(a.shape[1] + 2) * np.abs(c) + FLOOR), const.shape)
+    else:
+        coef, const, err = _backward_terms(model, n_layers, a, c, bounds, lo, hi)
+    shifted = down(const - up(err))  # ≤ const − err
+    return LinearBounds(
+        lower=np.ascontiguousarray(coef[:, :k, :]),
+        lower_const=shifted[:, :k],
+        upper=np.ascontiguousarray(-coef[:, k:, :]),
+        upper_const=-shifted[:, k:],
+        z_lo=bounds[-1].z_lo,
+        z_hi=bounds[-1].z_hi,
+    )
+
+
+def linear_bounds_over(lb: LinearBounds, rows: np.ndarray, lo: F64, hi: F64) -> tuple[F64, F64]:
+    """Bounds of z over the sub-boxes ``[lo, hi]`` of the boxes ``rows`` (each sub-box inside
+    its box): the linear bounds minimised and maximised over the sub-box (sum of per-coordinate
+    extrema, outward-rounded), intersected with the box's own bounds."""
+    low = down(linear_lower(np.moveaxis(lb.lower[rows], 2, 0), lo, hi) + lb.lower_const[rows])
+    neg_high = linear_lower(np.moveaxis(-lb.upper[rows], 2, 0), lo, hi) - lb.upper_const[rows]
+    high = up(-down(neg_high))
+    low = np.where(np.isnan(low), -np.inf, low)
+    high = np.where(np.isnan(high), np.inf, high)
+    return np.maximum(low, lb.z_lo[rows]), np.minimum(high, lb.z_hi[rows])

@@ -2,15 +2,17 @@
 
 1. The dangerous cells are the certificate's outside, undecided and violating cells; on the
    monitor's grid (:mod:`abfcert.monitor.mesh`) a sub-cell inherits its cell's decision.
-2. Every base cell that is not dangerous gets its saturated controller bound (CROWN for ReLU
-   policies) over the cell × H × W × S; each of its sub-cells reuses that bound (it contains
-   the sub-cell's) and gets its one-period enclosure (:mod:`abfcert.monitor.reach`). Chunks run
-   on the process pool. Then the levels (:func:`abfcert.monitor.levels.propagate`).
+2. Every base cell that is not dangerous gets its saturated controller bound over the cell ×
+   H × W × S (:mod:`abfcert.monitor.controls`: CROWN for ReLU policies, with its linear
+   forms); each of its sub-cells gets its own bound from those (inside the cell's) and its
+   one-period enclosure (:mod:`abfcert.monitor.reach`). Chunks run on the process pool. Then
+   the levels (:func:`abfcert.monitor.levels.propagate`).
 3. Refinement, ``refine_depth`` rounds: the boxes that give a cell its level ≤ N
-   (:func:`abfcert.monitor.levels.marking_boxes`) are split into their 2^d children at float
+   (:func:`abfcert.monitor.levels.marking_boxes`; at most ``fine_budget`` children a round,
+   the boxes of the lowest-levelled cells first) are split into their 2^d children at float
    midpoints shared by both halves (:func:`abfcert.check.grid.split`: the children tile the
-   parent exactly), each child keeping its parent's control bound; the children replace their
-   parent and the levels are propagated again. A cell's boxes always tile it, which is all the
+   parent exactly), each child bounded like a sub-cell; the children replace their parent and
+   the levels are propagated again. A cell's boxes always tile it, which is all the
    soundness argument of :mod:`abfcert.monitor.levels` needs.
 """
 
@@ -26,6 +28,7 @@ from abfcert.check.cells import CERTIFIED, INSIDE
 from abfcert.check.grid import Grid, split, split_mask
 from abfcert.check.problem import compile_candidate
 from abfcert.interval.rounding import F64
+from abfcert.monitor.controls import CellControls, concat_controls
 from abfcert.monitor.factors import auto_factors
 from abfcert.monitor.levels import marking_boxes, propagate
 from abfcert.monitor.mesh import Mesh
@@ -65,16 +68,15 @@ def dangerous_cells(status: np.ndarray) -> np.ndarray:
     return ~np.isin(status, (INSIDE, CERTIFIED))
 
 
-_FIELDS = ("owner", "lo", "hi", "u_lo", "u_hi", "first", "k_lo", "k_hi", "failed")
+_FIELDS = ("owner", "base", "lo", "hi", "first", "k_lo", "k_hi", "failed")
 
 
 @dataclass
 class _Boxes:
-    owner: np.ndarray
+    owner: np.ndarray  # the cell of the monitor's grid
+    base: np.ndarray  # the row of its base cell in the controls
     lo: F64
     hi: F64
-    u_lo: F64
-    u_hi: F64
     first: np.ndarray
     k_lo: np.ndarray
     k_hi: np.ndarray
@@ -87,17 +89,8 @@ class _Boxes:
         return _Boxes(*(np.concatenate([getattr(self, n)[keep], getattr(new, n)]) for n in _FIELDS))
 
 
-def _tasks(lo: F64, hi: F64, u: tuple[F64, F64] | None, chunk: int) -> list[Task]:
-    n = lo.shape[0]
-    return [
-        (
-            lo[a : a + chunk],
-            hi[a : a + chunk],
-            None if u is None else u[0][a : a + chunk],
-            None if u is None else u[1][a : a + chunk],
-        )
-        for a in range(0, n, chunk)
-    ]
+def _chunks(n: int, chunk: int) -> list[slice]:
+    return [slice(a, min(a + chunk, n)) for a in range(0, n, chunk)]
 
 
 def _run(
@@ -116,39 +109,43 @@ def _run(
     return list(pool.map(tasks, tick))
 
 
-def _cat(parts: list[Result], k: int, empty: np.ndarray) -> np.ndarray:
-    return np.concatenate([r[k] for r in parts]) if parts else empty
-
-
 def _controls(
-    pool: ChunkPool, lo: F64, hi: F64, n_u: int, s: MonitorSettings, progress: Progress | None
-) -> tuple[F64, F64]:
-    parts = _run(pool, _tasks(lo, hi, None, s.chunk_size), lo.shape[0], "controller", progress)
-    return _cat(parts, 0, np.empty((0, n_u))), _cat(parts, 1, np.empty((0, n_u)))
+    pool: ChunkPool, lo: F64, hi: F64, s: MonitorSettings, progress: Progress | None
+) -> CellControls:
+    tasks = [Task(lo[c], hi[c]) for c in _chunks(lo.shape[0], s.chunk_size)]
+    parts = [r.controls for r in _run(pool, tasks, lo.shape[0], "controller", progress)]
+    return concat_controls([c for c in parts if c is not None])
 
 
 def _reach(
     pool: ChunkPool,
+    cells: CellControls,
     owner: np.ndarray,
+    base: np.ndarray,
     lo: F64,
     hi: F64,
-    u: tuple[F64, F64],
     s: MonitorSettings,
     name: str,
     progress: Progress | None,
 ) -> _Boxes:
-    parts = _run(pool, _tasks(lo, hi, u, s.chunk_size), owner.size, name, progress)
+    chunks = _chunks(owner.size, s.chunk_size)
+    tasks = [Task(lo[c], hi[c], cells.take(base[c])) for c in chunks]
+    parts = [r.reach for r in _run(pool, tasks, owner.size, name, progress)]
     d = lo.shape[1]
+
+    def cat(name: str, empty: np.ndarray) -> np.ndarray:
+        arrs = [getattr(r, name) for r in parts if r is not None]
+        return np.concatenate(arrs) if arrs else empty
+
     return _Boxes(
         owner,
+        base,
         lo,
         hi,
-        u[0],
-        u[1],
-        _cat(parts, 2, np.empty(0, dtype=bool)),
-        _cat(parts, 3, np.empty((0, d), dtype=np.int32)),
-        _cat(parts, 4, np.empty((0, d), dtype=np.int32)),
-        _cat(parts, 5, np.empty(0, dtype=bool)),
+        cat("first", np.empty(0, dtype=bool)),
+        cat("k_lo", np.empty((0, d), dtype=np.int32)),
+        cat("k_hi", np.empty((0, d), dtype=np.int32)),
+        cat("failed", np.empty(0, dtype=bool)),
     )
 
 
@@ -168,43 +165,42 @@ def compute_levels(
     s = settings
     danger_c = dangerous_cells(status)
     cells = np.flatnonzero(~danger_c)
-    n_u = len(cand.system.controls)
+    if cells.size == 0:  # nothing is certified: every cell is dangerous
+        factors0 = s.grid_refine or (1,) * coarse.n_dims
+        mesh0 = Mesh.build(coarse, factors0)
+        return Reachability(
+            np.zeros(mesh0.fine.n_cells, dtype=np.uint8), s.steps, mesh0.factors,
+            mesh0.fine.shape, 0, 0, 0, [],
+        )  # fmt: skip
     rounds: list[RoundStats] = []
     t0 = time.perf_counter()
     c_lo, c_hi = coarse.boxes(cells)
     with ChunkPool(
-        candidate,
-        tuple([1] * coarse.n_dims),
-        danger_c,
-        dt=s.dt,
-        substeps=s.substeps,
-        refine_controls=False,
-        workers=s.workers,
+        candidate, (1,) * coarse.n_dims, danger_c, dt=s.dt, substeps=s.substeps, workers=s.workers
     ) as pool:
-        u_lo, u_hi = _controls(pool, c_lo, c_hi, n_u, s, progress)
+        controls = _controls(pool, c_lo, c_hi, s, progress)
     factors = s.grid_refine
     if factors is None:
         factors = auto_factors(
-            compile_candidate(cand), c_lo, c_hi, (u_lo, u_hi), s.dt, s.substeps, s.fine_budget
+            compile_candidate(cand),
+            c_lo,
+            c_hi,
+            (controls.u_lo, controls.u_hi),
+            s.dt,
+            s.substeps,
+            s.fine_budget,
         )
     mesh = Mesh.build(coarse, factors)
     rounds.append(RoundStats("controller", cells.size, 0, round(time.perf_counter() - t0, 3)))
     danger = mesh.upsample(danger_c)
     fine, parent = mesh.children(cells)
     f_lo, f_hi = mesh.fine.boxes(fine)
+    d = coarse.n_dims
     with ChunkPool(
-        candidate,
-        mesh.factors,
-        danger,
-        dt=s.dt,
-        substeps=s.substeps,
-        refine_controls=s.refine_controls,
-        workers=s.workers,
+        candidate, mesh.factors, danger, dt=s.dt, substeps=s.substeps, workers=s.workers
     ) as pool:
         t0 = time.perf_counter()
-        boxes = _reach(
-            pool, fine, f_lo, f_hi, (u_lo[parent], u_hi[parent]), s, "enclosures", progress
-        )
+        boxes = _reach(pool, controls, fine, parent, f_lo, f_hi, s, "enclosures", progress)
         level = _levels(danger, mesh.fine, boxes, s.steps)
         rounds.append(_stats("enclosures", boxes.owner.size, level, s.steps, t0))
         for r in range(1, s.refine_depth + 1):
@@ -212,7 +208,7 @@ def compute_levels(
             mark = marking_boxes(
                 level, mesh.fine.shape, boxes.owner, boxes.first, boxes.k_lo, boxes.k_hi, s.steps
             )
-            parents = np.flatnonzero(mark)
+            parents = _within_budget(np.flatnonzero(mark), level[boxes.owner], s.fine_budget, d)
             if parents.size == 0:
                 break
             k_lo, k_hi, _ = split(boxes.lo[parents], boxes.hi[parents])
@@ -220,10 +216,11 @@ def compute_levels(
             rep = np.repeat(parents, k_lo.shape[0] // parents.size)[keep]
             children = _reach(
                 pool,
+                controls,
                 boxes.owner[rep],
+                boxes.base[rep],
                 k_lo[keep],
                 k_hi[keep],
-                (boxes.u_lo[rep], boxes.u_hi[rep]),
                 s,
                 f"refinement {r}",
                 progress,
@@ -242,6 +239,17 @@ def compute_levels(
         failed_boxes=int(boxes.failed.sum()),
         rounds=rounds,
     )
+
+
+def _within_budget(parents: np.ndarray, owner_level: np.ndarray, budget: int, d: int) -> np.ndarray:
+    """At most ``budget`` children: the boxes of the lowest-levelled cells first (the levels of
+    all cells behind them follow theirs; measured on the kinematic grid, this recovers nearly
+    all of an unlimited round's gain at half its boxes), ties in box order."""
+    room = max(budget >> d, 0)
+    if parents.size <= room:
+        return parents
+    order = np.argsort(owner_level[parents].astype(np.int64), kind="stable")
+    return np.sort(parents[order[:room]])
 
 
 def _levels(danger: np.ndarray, grid: Grid, b: _Boxes, steps: int) -> np.ndarray:

@@ -116,7 +116,6 @@ def _dt(candidate: bytes, dt: float | None) -> float:
     show_default=True,
     help="rounds of splitting the boxes that give a cell its level",
 )
-@click.option("--refine-controls", is_flag=True, help="bound the controller on every sub-box")
 @click.option(
     "--grid-refine",
     default="auto",
@@ -142,7 +141,6 @@ def build(
     workers: int | None,
     substeps: int,
     refine_depth: int,
-    refine_controls: bool,
     grid_refine: str,
     budget: int,
     quiet: bool,
@@ -160,7 +158,6 @@ def build(
         dt=_dt(cand, dt),
         substeps=substeps,
         refine_depth=refine_depth,
-        refine_controls=refine_controls,
         grid_refine=_factors(grid_refine),
         fine_budget=budget,
         workers=default_workers() if workers is None else workers,

@@ -29,13 +29,14 @@ Method (interval Picard iteration on m sub-periods ``[t_j, t_{j+1}]``, ``t_0 = 0
    ``X_j + [0, h_j]·F(X_j)`` by hulls with 10 % inflation until the test passes, at most
    ``PICARD_ITERATIONS`` times; a row where it never passes (or where a bound is not
    finite, e.g. f is unbounded because E left the domain) is reported as *failed*.
-2. *Contraction.* The solution lies in C, so also in ``C ∩ (X_j + [0, h_j]·F(C))``.
+2. *Contraction.* The solution lies in C, so also in ``C ∩ (X_j + [0, h_j]·F(C))``. (F(C) of
+   one sub-period seeds the next one's iteration; a seed only affects how fast it converges.)
 3. *Monotonicity.* Where a component of F over that tube has one sign, ``f_i ≥ 0`` say, the
    component never decreases: ``x_i(t) = x_i(t_j) + ∫ f_i ≥ x_i(t_j) ≥ lo_i`` exactly, so the
    tube's lower bound is raised to ``lo_i`` (no rounding involved); likewise for ``f_i ≤ 0``.
    This keeps a state that does not move along a dimension exactly inside its cell there.
-4. *Endpoint.* ``x(t_{j+1}) = x(t_j) + ∫ f ∈ X_j + h_j·F(T_j)`` with T_j the tube of 2–3;
-   intersected with T_j. This is ``X_{j+1}``.
+4. *Endpoint.* ``x(t_{j+1}) = x(t_j) + ∫ f ∈ X_j + h_j·F(C)`` (the solution stays in C),
+   intersected with the tube T_j of 2–3. This is ``X_{j+1}``.
 
 ``T`` is the hull of the sub-period tubes; ``X⁺ = X_m``. Every interval operation is
 outward-rounded (:mod:`abfcert.interval`), so the enclosures hold for the real-number flow,
@@ -112,12 +113,16 @@ def _sub_period(
     u_hi: F64,
     h: Interval,
     scale: F64,
-) -> tuple[Interval, Interval, np.ndarray]:
-    """Tube and endpoint over one sub-period of length in ``h`` from the boxes ``x``."""
+    guess: Interval | None,
+) -> tuple[Interval, Interval, np.ndarray, Interval]:
+    """Tube, endpoint, success and f over the tube for one sub-period of length in ``h`` from
+    the boxes ``x``. ``guess`` (f over the previous sub-period's tube) only seeds the Picard
+    iteration; without it f over ``x`` does."""
     h0 = Interval(np.zeros_like(h.lo), h.hi)
     n = x.lo.shape[0]
-    c = x + h0 * _f_over(p, v_lo, v_hi, x.lo, x.hi, u_lo, u_hi)
-    e_lo, e_hi = _inflate(c, scale)
+    f0 = guess if guess is not None else _f_over(p, v_lo, v_hi, x.lo, x.hi, u_lo, u_hi)
+    f0 = Interval(np.nan_to_num(f0.lo, nan=0.0), np.nan_to_num(f0.hi, nan=0.0))
+    e_lo, e_hi = _inflate(x + h0 * f0, scale)
     ok = np.zeros(n, dtype=bool)
     tube_lo, tube_hi = np.empty_like(x.lo), np.empty_like(x.hi)
     todo = np.arange(n)
@@ -139,27 +144,26 @@ def _sub_period(
         g_lo, g_hi = _inflate(grow, scale)
         e_lo[todo], e_hi[todo] = g_lo, g_hi
     tube_lo[~ok], tube_hi[~ok] = -np.inf, np.inf
-    # contraction and endpoint, on the proved rows
+    # contraction, monotonicity and endpoint from f over the verified tube C, proved rows only
     good = np.flatnonzero(ok)
     end_lo, end_hi = np.full_like(x.lo, -np.inf), np.full_like(x.hi, np.inf)
+    f_tube = Interval(np.full_like(x.lo, -np.inf), np.full_like(x.hi, np.inf))
     if good.size:
         t = Interval(tube_lo[good], tube_hi[good])
-        vl, vh, ul, uh = v_lo[good], v_hi[good], u_lo[good], u_hi[good]
-        ft = _f_over(p, vl, vh, t.lo, t.hi, ul, uh)
+        ft = _f_over(p, v_lo[good], v_hi[good], t.lo, t.hi, u_lo[good], u_hi[good])
         c2 = x[good] + h0 * ft
-        t = Interval(np.maximum(t.lo, c2.lo), np.minimum(t.hi, c2.hi))
-        ft = _f_over(p, vl, vh, t.lo, t.hi, ul, uh)
-        end = x[good] + h * ft
+        t_lo, t_hi = np.maximum(t.lo, c2.lo), np.minimum(t.hi, c2.hi)
         # monotonicity: a velocity of one sign over the tube moves the state one way only
         # (exact, no rounding: x_i(t) = x_i(t_j) + ∫ f_i ≥ x_i(t_j) when f_i ≥ 0)
-        rises, falls = ft.lo >= 0.0, ft.hi <= 0.0
-        t_lo = np.where(rises, np.maximum(t.lo, x.lo[good]), t.lo)
-        t_hi = np.where(falls, np.minimum(t.hi, x.hi[good]), t.hi)
+        t_lo = np.where(ft.lo >= 0.0, np.maximum(t_lo, x.lo[good]), t_lo)
+        t_hi = np.where(ft.hi <= 0.0, np.minimum(t_hi, x.hi[good]), t_hi)
+        end = x[good] + h * ft
         tube_lo[good], tube_hi[good] = t_lo, t_hi
         end_lo[good] = np.maximum(end.lo, t_lo)
         end_hi[good] = np.minimum(end.hi, t_hi)
+        f_tube.lo[good], f_tube.hi[good] = ft.lo, ft.hi
     ok &= np.isfinite(end_lo).all(axis=1) & np.isfinite(end_hi).all(axis=1)
-    return Interval(tube_lo, tube_hi), Interval(end_lo, end_hi), ok
+    return Interval(tube_lo, tube_hi), Interval(end_lo, end_hi), ok, f_tube
 
 
 def one_step(
@@ -181,9 +185,10 @@ def one_step(
     x = Interval(x_lo.copy(), x_hi.copy())
     tube = Interval(x_lo.copy(), x_hi.copy())
     ok = np.ones(x_lo.shape[0], dtype=bool)
+    guess: Interval | None = None
     for j in range(substeps):
         h = Interval(np.full(1, h_lo[j]), np.full(1, h_hi[j]))
-        t, x, ok_j = _sub_period(p, v_lo, v_hi, x, u_lo, u_hi, h, scale)
+        t, x, ok_j, guess = _sub_period(p, v_lo, v_hi, x, u_lo, u_hi, h, scale, guess)
         ok &= ok_j
         tube = Interval(np.minimum(tube.lo, t.lo), np.maximum(tube.hi, t.hi))
         x = Interval(np.where(ok[:, None], x.lo, x_lo), np.where(ok[:, None], x.hi, x_hi))

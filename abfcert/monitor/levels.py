@@ -37,6 +37,41 @@ LEVEL_DTYPE = np.uint8
 MAX_STEPS = 254  # levels 0 … N + 1 fit in a byte
 
 
+MAX_ENUMERATED = 256  # footprints with more cells are counted per round instead
+
+
+def _cover_index(
+    boxes: np.ndarray, k_lo: np.ndarray, k_hi: np.ndarray, shape: tuple[int, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse footprints in CSR form: for every cell c, ``covering[indptr[c]:indptr[c+1]]``
+    are the boxes (from ``boxes``) whose footprint contains c."""
+    lo = k_lo[boxes].astype(np.int64)
+    ext = k_hi[boxes].astype(np.int64) - lo + 1
+    size = np.prod(ext, axis=1)
+    which = np.repeat(np.arange(boxes.size), size)
+    t = np.arange(which.size, dtype=np.int64) - np.repeat(np.cumsum(size) - size, size)
+    flat = np.zeros(which.size, dtype=np.int64)
+    stride = 1
+    for a in range(len(shape) - 1, -1, -1):
+        e = ext[which, a]
+        flat += (lo[which, a] + t % e) * stride
+        t //= e
+        stride *= shape[a]
+    order = np.argsort(flat, kind="stable")
+    indptr = np.searchsorted(flat[order], np.arange(int(np.prod(shape)) + 1))
+    return indptr, boxes[which[order]]
+
+
+def _covering(indptr: np.ndarray, covering: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """The boxes whose footprint contains one of ``cells`` (with repeats)."""
+    start, stop = indptr[cells], indptr[cells + 1]
+    n = stop - start
+    if n.sum() == 0:
+        return np.empty(0, dtype=covering.dtype)
+    base = np.repeat(start - (np.cumsum(n) - n), n)
+    return covering[base + np.arange(int(n.sum()))]
+
+
 def propagate(
     danger: np.ndarray,
     shape: tuple[int, ...],
@@ -46,7 +81,13 @@ def propagate(
     k_hi: np.ndarray,
     steps: int,
 ) -> np.ndarray:
-    """Levels 0 … ``steps`` + 1 per cell (flat, C order); see the module doc."""
+    """Levels 0 … ``steps`` + 1 per cell (flat, C order); see the module doc.
+
+    Breadth first over the inverse footprints: once the cells of level k − 1 are known, the
+    boxes whose footprint contains one of them give their (not yet levelled) cells level k.
+    Each (box, cell of its footprint) pair is visited once; the few boxes with footprints of
+    more than ``MAX_ENUMERATED`` cells are counted against the level-(≤ k − 1) cells with a
+    summed-area table each round instead."""
     if not 1 <= steps <= MAX_STEPS:
         raise ValueError(f"steps must be in 1 … {MAX_STEPS}")
     n = int(np.prod(shape))
@@ -61,15 +102,21 @@ def propagate(
     hit_first[owner[first]] = True
     level[hit_first & ~danger] = 1
     pending = np.flatnonzero(level[owner] == beyond)
+    size = np.prod(k_hi[pending].astype(np.int64) - k_lo[pending] + 1, axis=1)
+    big = pending[size > MAX_ENUMERATED]
+    indptr, covering = _cover_index(pending[size <= MAX_ENUMERATED], k_lo, k_hi, shape)
+    frontier = np.flatnonzero(level == 0)
     for k in range(1, beyond):
-        if pending.size == 0:
-            break
-        table = summed_area((level <= k - 1).reshape(shape))
-        hits = box_counts(table, k_lo[pending], k_hi[pending]) > 0
-        if not hits.any() and (k > 1 or not hit_first.any()):
+        hits = owner[_covering(indptr, covering, frontier)]
+        if big.size:
+            table = summed_area((level <= k - 1).reshape(shape))
+            hits = np.concatenate([hits, owner[big[box_counts(table, k_lo[big], k_hi[big]) > 0]]])
+            big = big[level[owner[big]] == beyond]
+        new = hits[level[hits] == beyond]
+        level[new] = k
+        frontier = np.flatnonzero(level == k)  # includes the cells levelled 1 by first flags
+        if frontier.size == 0:
             break  # the set of levels ≤ k no longer grows: nothing further is reached
-        level[owner[pending[hits]]] = k
-        pending = pending[level[owner[pending]] == beyond]
     return level
 
 

@@ -18,15 +18,29 @@ import numpy as np
 from abfcert.check.grid import Grid
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.interval.rounding import F64
+from abfcert.monitor.controls import CellControls, cell_controls, sub_controls
 from abfcert.monitor.counting import summed_area
 from abfcert.monitor.mesh import Mesh
-from abfcert.monitor.reach import held_controls, reach
+from abfcert.monitor.reach import BoxReach, reach
 from abfcert.schema import load_candidate
 
-Task = tuple[F64, F64, F64 | None, F64 | None]
-"""Boxes ``(lo, hi)`` and their controls; without controls the task bounds the controller."""
-Result = tuple[F64, F64, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-"""Controls, then (for reach tasks) ``first``, ``k_lo``, ``k_hi``, ``failed``."""
+
+@dataclass(frozen=True)
+class Task:
+    """Boxes ``[lo, hi]``; without ``cells``, bound the controller over them (base cells);
+    with the controls of each box's base cell, bound the box's controls and its reach."""
+
+    lo: F64
+    hi: F64
+    cells: CellControls | None = None
+
+
+@dataclass(frozen=True)
+class Result:
+    controls: CellControls | None = None
+    u_lo: F64 | None = None
+    u_hi: F64 | None = None
+    reach: BoxReach | None = None
 
 
 @dataclass(frozen=True)
@@ -38,41 +52,27 @@ class Context:
     danger_table: np.ndarray
     dt: float
     substeps: int
-    refine_controls: bool
 
     @staticmethod
     def build(
-        candidate: bytes,
-        factors: tuple[int, ...],
-        danger: np.ndarray,
-        dt: float,
-        substeps: int,
-        refine_controls: bool,
+        candidate: bytes, factors: tuple[int, ...], danger: np.ndarray, dt: float, substeps: int
     ) -> Context:
         cand = load_candidate(candidate)
         mesh = Mesh.build(Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells), factors)
         table = summed_area(danger.reshape(mesh.fine.shape))
-        return Context(compile_candidate(cand), mesh, table, dt, substeps, refine_controls)
-
-
-_NONE = np.empty(0, dtype=bool)
+        return Context(compile_candidate(cand), mesh, table, dt, substeps)
 
 
 def run_task(ctx: Context, task: Task) -> Result:
-    """A controls task (no controls given): the saturated controller bounds of the boxes.
-    A reach task: the reach of each box (:func:`abfcert.monitor.reach.reach`) with the given
-    controls, intersected with the box's own bounds when ``refine_controls``."""
-    lo, hi, u_lo, u_hi = task
-    if u_lo is None or u_hi is None:
-        c_lo, c_hi = held_controls(ctx.problem, lo, hi)
-        return c_lo, c_hi, _NONE, _NONE, _NONE, _NONE
-    if ctx.refine_controls:
-        o_lo, o_hi = held_controls(ctx.problem, lo, hi)
-        u_lo, u_hi = np.maximum(u_lo, o_lo), np.minimum(u_hi, o_hi)
+    """See :class:`Task`."""
+    p = ctx.problem
+    if task.cells is None:
+        return Result(controls=cell_controls(p, task.lo, task.hi))
+    u_lo, u_hi = sub_controls(p, task.cells, task.lo, task.hi)
     r = reach(
-        ctx.problem, ctx.mesh.fine, ctx.danger_table, lo, hi, u_lo, u_hi, ctx.dt, ctx.substeps
+        p, ctx.mesh.fine, ctx.danger_table, task.lo, task.hi, u_lo, u_hi, ctx.dt, ctx.substeps
     )
-    return u_lo, u_hi, r.first, r.k_lo, r.k_hi, r.failed
+    return Result(u_lo=u_lo, u_hi=u_hi, reach=r)
 
 
 _WORKER: dict[str, Context] = {}
@@ -97,20 +97,12 @@ class ChunkPool:
         *,
         dt: float,
         substeps: int,
-        refine_controls: bool,
         workers: int,
     ) -> None:
-        self._args = (candidate, factors, danger, dt, substeps, refine_controls)
+        self._args = (candidate, factors, danger, dt, substeps)
         self._workers = workers
         self._inline: Context | None = None
         self._pool: Executor | None = None
-
-    @property
-    def context(self) -> Context:
-        """The context in this process (built on first use)."""
-        if self._inline is None:
-            self._inline = Context.build(*self._args)
-        return self._inline
 
     def __enter__(self) -> ChunkPool:
         if self._workers > 1:
@@ -121,6 +113,8 @@ class ChunkPool:
                 initializer=_init,
                 initargs=self._args,
             )
+        else:
+            self._inline = Context.build(*self._args)
         return self
 
     def __exit__(
@@ -137,11 +131,12 @@ class ChunkPool:
     ) -> Iterator[Result]:
         """Results in task order; ``progress(rows)`` after each task."""
         if self._pool is None:
-            ctx = self.context
+            ctx = self._inline
+            assert ctx is not None
             results: Iterator[Result] = (run_task(ctx, t) for t in tasks)
         else:
             results = self._pool.map(_work, tasks)
         for t, r in zip(tasks, results, strict=True):
             if progress is not None:
-                progress(int(t[0].shape[0]))
+                progress(int(t.lo.shape[0]))
             yield r

@@ -9,7 +9,7 @@ from abfcert.monitor.levels import MAX_STEPS
 
 DEFAULT_STEPS = 50
 DEFAULT_SUBSTEPS = 4
-DEFAULT_REFINE_DEPTH = 2
+DEFAULT_REFINE_DEPTH = 1
 DEFAULT_CHUNK = 4096
 DEFAULT_FINE_BUDGET = 2_000_000
 
@@ -18,16 +18,16 @@ DEFAULT_FINE_BUDGET = 2_000_000
 class MonitorSettings:
     """``steps`` N (periods of the horizon), ``dt`` the control period (s), ``substeps`` of the
     Picard enclosure per period, ``refine_depth`` rounds of splitting the boxes that mark a
-    cell, ``refine_controls``: bound the controller again on each sub-box (tighter, slower).
+    cell.
     ``grid_refine``: sub-cells per base cell along each dimension for the monitor's grid
     (:mod:`abfcert.monitor.mesh`), or ``None`` to choose them within ``fine_budget`` sub-cells
-    (:mod:`abfcert.monitor.factors`). ``workers`` and ``chunk_size`` never change a result."""
+    (:mod:`abfcert.monitor.factors`); ``fine_budget`` also caps the boxes a refinement round
+    adds. ``workers`` and ``chunk_size`` never change a result."""
 
     steps: int = DEFAULT_STEPS
     dt: float = 0.01
     substeps: int = DEFAULT_SUBSTEPS
     refine_depth: int = DEFAULT_REFINE_DEPTH
-    refine_controls: bool = False
     grid_refine: tuple[int, ...] | None = None
     fine_budget: int = DEFAULT_FINE_BUDGET
     workers: int = field(default_factory=default_workers)

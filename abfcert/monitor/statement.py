@@ -35,6 +35,14 @@ LOOP_TEXT = (
 )
 
 
+CONTROLS_TEXT = (
+    "the saturated controller bounded over each certificate cell × H × W × signals (CROWN for "
+    "ReLU networks); each sub-cell and sub-box by CROWN's linear bounds of its cell minimised "
+    "and maximised over it (ReLU networks) or its own interval bounds (analytic laws), "
+    "intersected with its cell's bound"
+)
+
+
 def encode_levels(levels: np.ndarray) -> mm.Levels:
     raw = np.ascontiguousarray(levels, dtype=np.uint8).tobytes()
     return mm.Levels(
@@ -135,7 +143,7 @@ def build_predicate(
             substeps=s.substeps,
             picard_iterations=PICARD_ITERATIONS,
             refine_depth=s.refine_depth,
-            refine_controls=s.refine_controls,
+            controls=CONTROLS_TEXT,
             rounding=ROUNDING,
         ),
         claim=claim_text(src, n, s.dt),

@@ -127,7 +127,7 @@ class MonitorSettingsRecord(Strict):
     substeps: int = Field(ge=1, le=64)
     picard_iterations: int
     refine_depth: int = Field(ge=0, le=6)
-    refine_controls: bool
+    controls: str = Field(description="how the held control was bounded on cells and sub-cells")
     rounding: str
 
 

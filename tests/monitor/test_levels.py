@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import abfcert.monitor.levels as levels_module
 from abfcert.monitor.levels import marking_boxes, propagate
 
 
@@ -32,8 +33,12 @@ def _bellman(danger, shape, owner, first, k_lo, k_hi, steps):  # type: ignore[no
     return level
 
 
+@pytest.mark.parametrize("enumerated", [256, 1])  # 1: big footprints counted per round
 @pytest.mark.parametrize("seed", range(6))
-def test_levels_match_the_recursion(seed: int) -> None:
+def test_levels_match_the_recursion(
+    seed: int, enumerated: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(levels_module, "MAX_ENUMERATED", enumerated)
     rng = np.random.default_rng(seed)
     shape = (6, 5)
     n = 30
