@@ -2,8 +2,11 @@
 
 The monitor's result comes in as :class:`MonitorView`, one flag per base cell of the
 certificate's grid (C order): ``True`` where the monitor could not exclude reaching a leaking
-region within ``horizon_steps`` steps under the worst disturbance. The report draws it; it
-does not recompute it.
+region within ``horizon_steps`` steps under the worst disturbance; a monitor file
+(:func:`abfcert.monitor.view.monitor_view`) also brings its per-sub-cell ``levels`` on its own
+grid (``edges``, each certificate cell split ``refine`` times), drawn by
+:mod:`abfcert.report.monitor_maps`, its claim and a few numbers. The report draws them; it
+does not recompute them.
 """
 
 from __future__ import annotations
@@ -38,6 +41,11 @@ class MonitorView:
     flagged: np.ndarray
     dt: float | None = None
     description: str = ""
+    levels: np.ndarray | None = None  # per sub-cell of the monitor's grid, shaped
+    edges: tuple[np.ndarray, ...] | None = None  # the monitor grid's edges
+    refine: tuple[int, ...] | None = None  # sub-cells per certificate cell and dimension
+    claim: str = ""
+    rows: tuple[tuple[str, str], ...] = ()
 
     def codes(self, status: np.ndarray) -> np.ndarray:
         """0 outside {B ≥ 0}, 1 cannot reach a leak within the horizon, 2 flagged."""
@@ -54,6 +62,10 @@ class MonitorView:
 
 def monitor_figure(sc: Scene, mon: MonitorView) -> Figure:
     codes = mon.codes(sc.cm.status)
+    if mon.levels is not None and len(sc.cm.dims) >= 2:
+        from abfcert.report.monitor_maps import levels_figure
+
+        return levels_figure(sc, mon)
     horizon = f"{mon.horizon_steps} steps" + (
         f" ({mon.horizon_steps * mon.dt:g} s)" if mon.dt else ""
     )
