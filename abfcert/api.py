@@ -108,11 +108,13 @@ def write_report(
     path: Path,
     *,
     trusted_keys: list[object] | None = None,
+    monitor: object | None = None,
 ) -> None:
-    """Render the HTML safety report of a signed certificate (atomically)."""
+    """Render the HTML safety report of a signed certificate (atomically); ``monitor`` (a
+    :class:`abfcert.report.MonitorView`) adds the monitor section."""
     from abfcert.report import report_from_envelope
 
-    report_from_envelope(envelope, candidate, path, trusted_keys=trusted_keys)  # type: ignore[arg-type]
+    report_from_envelope(envelope, candidate, path, trusted_keys=trusted_keys, monitor=monitor)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)

@@ -352,7 +352,12 @@ def keygen(directory: str | None, name: str, force: bool) -> None:
 )
 @click.option("--pubkey", type=click.Path(dir_okay=False), help="trusted public key (PEM)")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
-def report(certificate: str, candidate: str | None, pubkey: str | None, output: str) -> None:
+@click.option(
+    "--monitor", type=click.Path(dir_okay=False), help="add the monitor section (its monitor file)"
+)
+def report(
+    certificate: str, candidate: str | None, pubkey: str | None, output: str, monitor: str | None
+) -> None:
     """Render the self-contained HTML safety report of a certificate."""
     from abfcert import attest
     from abfcert.api import write_report
@@ -361,7 +366,12 @@ def report(certificate: str, candidate: str | None, pubkey: str | None, output: 
     env = read_bytes(certificate, what="certificate")
     cand = read_bytes(candidate, what="candidate") if candidate else None
     keys: list[object] | None = [attest.load_public_key(pubkey)] if pubkey else None
-    write_report(env, cand, Path(output), trusted_keys=keys)
+    view = None
+    if monitor:
+        from abfcert.monitor.view import monitor_view
+
+        view = monitor_view(read_bytes(monitor, what="monitor"), env, keys)  # type: ignore[arg-type]
+    write_report(env, cand, Path(output), trusted_keys=keys, monitor=view)
     out.print(f"report: {output}")
 
 
