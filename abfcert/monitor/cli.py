@@ -165,6 +165,8 @@ def build(
     private, key_desc = _signing_key(key)
     trusted = _trusted(pubkey, private)
     path = Path(output) if output else Path(certificate).with_suffix(".monitor.json")
+    if not path.parent.is_dir():
+        raise InputError(f"cannot write {path}: no directory {path.parent}")
     if quiet:
         result = make_monitor(cert, cand, settings, trusted_keys=trusted)
     else:
@@ -177,9 +179,9 @@ def build(
     total = c.safe_for_horizon + c.may_reach
     out.print(
         f"monitor: {path} (signed with {key_desc})\n"
-        f"  horizon {steps} periods of {settings.dt:g} s; {total:,} cells not dangerous: "
+        f"  horizon {steps} periods of {settings.dt:g} s; {total:,} sub-cells not dangerous: "
         f"{c.safe_for_horizon:,} safe for {steps} steps, {c.may_reach:,} may reach danger "
-        f"within {steps}; {c.dangerous:,} dangerous cells\n"
+        f"within {steps}; {c.dangerous:,} dangerous sub-cells\n"
         f"  monitor grid {' × '.join(map(str, g.monitor_cells))} (each certificate cell split "
         f"{' × '.join(map(str, g.refine))}); {c.boxes:,} boxes ({c.refined_cells:,} refined), "
         f"{result.predicate.timings.wall_seconds:.1f} s"
@@ -283,6 +285,13 @@ def _document(m: Any, trace: str, rep: Any, timed: bool) -> dict[str, Any]:
     }
 
 
+def _short(reason: str) -> str:
+    from abfcert.monitor.runtime import REASONS
+
+    labels = ("safe", "may reach danger", "in danger", "outside the grid", "not finite")
+    return labels[REASONS.index(reason)] if reason in REASONS else reason
+
+
 def _table(m: Any, rep: Any, timed: bool) -> None:
     t = Table(title=f"alerts (horizon {m.horizon} steps of {m.dt:g} s)")
     for col in ("#", "rows", "time (s)", "steps at start", "reason", "danger at", "lead"):
@@ -294,7 +303,7 @@ def _table(m: Any, rep: Any, timed: bool) -> None:
             f"{a.start_row}–{a.end_row}",
             f"{a.start_time:.3f}–{a.end_time:.3f}",
             str(a.steps_at_start),
-            a.reason,
+            _short(a.reason),
             "not reached" if a.danger_row is None else f"row {a.danger_row}",
             lead,
         )

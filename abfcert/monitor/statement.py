@@ -55,7 +55,12 @@ def claim_text(src: Source, steps: int, dt: float) -> str:
     """The monitor's claim, in words (see :mod:`abfcert.monitor.levels` for the proof)."""
     c = src.candidate
     w = "".join(f", every {d.name}(t) ∈ [{d.lo:g}, {d.hi:g}]" for d in c.system.disturbances)
-    h = ", every hidden state in H" if c.hidden_states else ""
+    h = ""
+    if c.hidden_states:
+        proved = src.predicate.hidden.proved
+        h = ", every hidden state in H (" + (
+            "which they provably never leave)" if proved else "assumed, not proved, to stay in H)"
+        )
     return (
         f"For a state at a sampling instant in a cell of level ℓ ≥ 1 (a reading of s = "
         f"min(ℓ − 1, {steps}) safe steps){w}{h}, and the controller's output clipped to the "
