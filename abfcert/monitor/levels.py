@@ -40,26 +40,39 @@ MAX_STEPS = 254  # levels 0 … N + 1 fit in a byte
 MAX_ENUMERATED = 256  # footprints with more cells are counted per round instead
 
 
+ENUMERATION_CHUNK = 1 << 20  # boxes enumerated at a time (bounds the temporaries)
+
+
 def _cover_index(
     boxes: np.ndarray, k_lo: np.ndarray, k_hi: np.ndarray, shape: tuple[int, ...]
 ) -> tuple[np.ndarray, np.ndarray]:
     """Inverse footprints in CSR form: for every cell c, ``covering[indptr[c]:indptr[c+1]]``
     are the boxes (from ``boxes``) whose footprint contains c."""
-    lo = k_lo[boxes].astype(np.int64)
-    ext = k_hi[boxes].astype(np.int64) - lo + 1
-    size = np.prod(ext, axis=1)
-    which = np.repeat(np.arange(boxes.size), size)
-    t = np.arange(which.size, dtype=np.int64) - np.repeat(np.cumsum(size) - size, size)
-    flat = np.zeros(which.size, dtype=np.int64)
-    stride = 1
-    for a in range(len(shape) - 1, -1, -1):
-        e = ext[which, a]
-        flat += (lo[which, a] + t % e) * stride
-        t //= e
-        stride *= shape[a]
-    order = np.argsort(flat, kind="stable")
-    indptr = np.searchsorted(flat[order], np.arange(int(np.prod(shape)) + 1))
-    return indptr, boxes[which[order]]
+    n = int(np.prod(shape))
+    cell_t = np.int32 if n < 2**31 else np.int64
+    box_t = np.int32 if k_lo.shape[0] < 2**31 else np.int64
+    flats, owners = [], []
+    for a0 in range(0, boxes.size, ENUMERATION_CHUNK):
+        chunk = boxes[a0 : a0 + ENUMERATION_CHUNK]
+        lo = k_lo[chunk].astype(np.int64)
+        ext = k_hi[chunk].astype(np.int64) - lo + 1
+        size = np.prod(ext, axis=1)
+        which = np.repeat(np.arange(chunk.size), size)
+        t = np.arange(which.size, dtype=np.int64) - np.repeat(np.cumsum(size) - size, size)
+        flat = np.zeros(which.size, dtype=np.int64)
+        stride = 1
+        for a in range(len(shape) - 1, -1, -1):
+            e = ext[which, a]
+            flat += (lo[which, a] + t % e) * stride
+            t //= e
+            stride *= shape[a]
+        flats.append(flat.astype(cell_t))
+        owners.append(chunk[which].astype(box_t))
+    flat_all = np.concatenate(flats) if flats else np.empty(0, dtype=cell_t)
+    order = np.argsort(flat_all, kind="stable")
+    indptr = np.searchsorted(flat_all[order], np.arange(n + 1, dtype=cell_t))
+    covering = np.concatenate(owners)[order] if owners else np.empty(0, dtype=box_t)
+    return indptr, covering
 
 
 def _covering(indptr: np.ndarray, covering: np.ndarray, cells: np.ndarray) -> np.ndarray:
