@@ -36,7 +36,8 @@ from abfcert.schema.candidate import (
     Layer,
     MLPController,
 )
-from abfcert.systems.parser import parse_expression, symbol
+from abfcert.systems.language import symbol
+from abfcert.systems.parser import parse_expression
 
 
 def _network(layers: list[Layer]) -> Network:
@@ -220,46 +221,55 @@ class Problem:
         return len(self.dims)
 
 
-def compile_candidate(c: Candidate) -> Problem:
-    """Compile a structurally valid candidate; expression errors name their field."""
-    sysm = c.system
-    states = tuple(sysm.states)
-    controls = [u.name for u in sysm.controls]
-    disturbances = [w.name for w in sysm.disturbances]
-    signals = [s.name for s in c.signals]
-    variables = (*states, *disturbances, *signals)
-    index = {v: i for i, v in enumerate(variables)}
-    dims = tuple(c.domain.dims)
-    hidden = tuple(c.hidden_states)
-
-    names_f = [*states, *controls, *disturbances, *sysm.parameters]
-    params = _params(sysm.parameters)
-    exprs = []
-    for s in states:
-        e = parse_expression(sysm.equations[s], names_f, field=f"system.equations.{s}")
-        exprs.append(e.subs(params))
-    inputs = [symbol(n) for n in (*states, *controls, *disturbances)]
-    f = Program(exprs, inputs, contexts=[f"system.equations.{s}" for s in states])
-
-    var_lo = np.empty(len(variables))
-    var_hi = np.empty(len(variables))
-    for d, a, b in zip(c.domain.dims, c.domain.lo, c.domain.hi, strict=True):
-        var_lo[index[d]], var_hi[index[d]] = a, b
+def _variable_box(c: Candidate, index: dict[str, int]) -> tuple[F64, F64]:
+    """The default box of every variable: domain, hidden box, disturbance and signal
+    intervals."""
+    var_lo = np.empty(len(index))
+    var_hi = np.empty(len(index))
+    boxes = [(c.domain.dims, c.domain.lo, c.domain.hi)]
     if c.hidden is not None:
-        for d, a, b in zip(c.hidden.dims, c.hidden.lo, c.hidden.hi, strict=True):
+        boxes.append((c.hidden.dims, c.hidden.lo, c.hidden.hi))
+    boxes.append(
+        (
+            [w.name for w in [*c.system.disturbances, *c.signals]],
+            [w.lo for w in [*c.system.disturbances, *c.signals]],
+            [w.hi for w in [*c.system.disturbances, *c.signals]],
+        )
+    )
+    for dims, lo, hi in boxes:
+        for d, a, b in zip(dims, lo, hi, strict=True):
             var_lo[index[d]], var_hi[index[d]] = a, b
-    for w in [*sysm.disturbances, *c.signals]:
-        var_lo[index[w.name]], var_hi[index[w.name]] = w.lo, w.hi
+    return var_lo, var_hi
 
+
+def _plant(c: Candidate) -> Program:
+    """f over (states, controls, disturbances), the parameters substituted exactly."""
+    sysm = c.system
+    states = list(sysm.states)
+    inputs = [*states, *(u.name for u in sysm.controls), *(w.name for w in sysm.disturbances)]
+    params = _params(sysm.parameters)
+    exprs = [
+        parse_expression(
+            sysm.equations[s], [*inputs, *sysm.parameters], field=f"system.equations.{s}"
+        ).subs(params)
+        for s in states
+    ]
+    return Program(
+        exprs, [symbol(n) for n in inputs], contexts=[f"system.equations.{s}" for s in states]
+    )
+
+
+def _policy(c: Candidate, variables: tuple[str, ...]) -> MLPPolicy | AnalyticPolicy:
+    index = {v: i for i, v in enumerate(variables)}
+    controls = [u.name for u in c.system.controls]
     ctrl = c.controller
-    policy: MLPPolicy | AnalyticPolicy
     if isinstance(ctrl, MLPController):
         net = _network(ctrl.layers)
         try:
             crown = CrownModel.build(net)
         except ValueError:
             crown = None
-        policy = MLPPolicy(
+        return MLPPolicy(
             InputNormaliser.build(ctrl.inputs, index),
             net,
             crown,
@@ -268,31 +278,45 @@ def compile_candidate(c: Candidate) -> Problem:
             None if ctrl.output.high is None else np.array(ctrl.output.high),
             tuple(controls.index(u) for u in ctrl.controls),
         )
-    else:
-        assert isinstance(ctrl, AnalyticController)
-        names_g = [*variables, *ctrl.parameters]
-        gp = _params(ctrl.parameters)
-        laws = [
-            parse_expression(ctrl.laws[u], names_g, field=f"controller.laws.{u}").subs(gp)
-            for u in controls
-        ]
-        policy = AnalyticPolicy(
-            Program(
-                laws,
-                [symbol(v) for v in variables],
-                contexts=[f"controller.laws.{u}" for u in controls],
-            )
+    assert isinstance(ctrl, AnalyticController)
+    names_g = [*variables, *ctrl.parameters]
+    gp = _params(ctrl.parameters)
+    laws = [
+        parse_expression(ctrl.laws[u], names_g, field=f"controller.laws.{u}").subs(gp)
+        for u in controls
+    ]
+    return AnalyticPolicy(
+        Program(
+            laws,
+            [symbol(v) for v in variables],
+            contexts=[f"controller.laws.{u}" for u in controls],
         )
+    )
 
+
+def _barrier(c: Candidate) -> BarrierModel:
     bnet = _network(c.barrier.layers)
     try:
         taylor = TaylorModel.build(bnet)
     except ValueError:
         taylor = None
-    barrier = BarrierModel(
-        InputNormaliser.build(c.barrier.inputs, {d: i for i, d in enumerate(dims)}), bnet, taylor
-    )
+    dims = {d: i for i, d in enumerate(c.domain.dims)}
+    return BarrierModel(InputNormaliser.build(c.barrier.inputs, dims), bnet, taylor)
 
+
+def compile_candidate(c: Candidate) -> Problem:
+    """Compile a structurally valid candidate; expression errors name their field."""
+    sysm = c.system
+    states = tuple(sysm.states)
+    disturbances = [w.name for w in sysm.disturbances]
+    variables = (*states, *disturbances, *(s.name for s in c.signals))
+    index = {v: i for i, v in enumerate(variables)}
+    dims = tuple(c.domain.dims)
+    hidden = tuple(c.hidden_states)
+    f = _plant(c)
+    var_lo, var_hi = _variable_box(c, index)
+    policy = _policy(c, variables)
+    barrier = _barrier(c)
     if len(c.grid.cells) != len(dims):  # pragma: no cover - schema checks it
         raise InputError("grid.cells needs one entry per domain dimension", field="grid.cells")
     return Problem(

@@ -19,33 +19,33 @@ import itertools
 import json
 import time
 import warnings
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from abfcert.attest import write_atomic
+from abfcert.check import payload
 from abfcert.check.bounds import leaf_bounds
-from abfcert.check.cells import (
-    CERTIFIED,
-    UNDECIDED,
-    ChunkResult,
-    _area,
-    _orientation,
-    classify,
-    proven_zeros,
-)
+from abfcert.check.cells import ChunkResult
+from abfcert.check.classify import classify
+from abfcert.check.enclosure import enclosure_failures
+from abfcert.check.geometry import level_set_area, orientation
 from abfcert.check.grid import Grid
+from abfcert.check.hidden import HiddenResult
 from abfcert.check.preconditions import check_preconditions
 from abfcert.check.problem import Problem, compile_candidate
-from abfcert.check.run import CheckResult, _assemble
+from abfcert.check.run import CheckResult
 from abfcert.check.separation import check_box
 from abfcert.check.settings import Settings
+from abfcert.check.status import BOUNDARY, CERTIFIED, UNDECIDED
+from abfcert.check.zeros import proven_zeros
 from abfcert.errors import InputError
 from abfcert.interval.affine import dot_lower
 from abfcert.interval.rounding import F64
 from abfcert.schema import certificate as cm
 from abfcert.schema import load_candidate, parse_json, sha256_hex, validate
+from abfcert.schema.candidate import Candidate, SampledConstants
 from abfcert.schema.transitions import QuerySet, TransitionSet
 
 
@@ -89,7 +89,7 @@ def _queries(p: Problem, grid: Grid, status: np.ndarray) -> tuple[np.ndarray, F6
     """Boundary cells, and per cell × (centre, +δe_i) × W vertex the full query state and w."""
     sc = p.candidate.mode.sampled
     assert sc is not None
-    cells = np.nonzero(status == CERTIFIED)[0]
+    cells = np.nonzero(status == BOUNDARY)[0]
     lo, hi = grid.boxes(cells)
     centres = 0.5 * lo + 0.5 * hi
     hidden = _hidden_values(p, centres)
@@ -134,12 +134,16 @@ def emit_queries(candidate_bytes: bytes, path: Path) -> int:
     return int(q_states.shape[0])
 
 
-def check_sampled(
-    candidate_bytes: bytes, transitions_bytes: bytes, settings: Settings
-) -> CheckResult:
-    """Estimate the certificate from recorded transitions (evidence ``estimated``)."""
-    t0 = time.perf_counter()
-    s = replace(settings, mode="sampled")
+@dataclass(frozen=True)
+class _Inputs:
+    cand: Candidate
+    constants: SampledConstants
+    transitions: TransitionSet
+    problem: Problem
+
+
+def _load(candidate_bytes: bytes, transitions_bytes: bytes) -> _Inputs:
+    """The candidate and its transitions, validated against each other."""
     cand = load_candidate(candidate_bytes)
     sc = cand.mode.sampled
     if sc is None:
@@ -170,21 +174,19 @@ def check_sampled(
             "transitions must answer the queries (give `query` indices; see --emit-queries)",
             field="transitions.query",
         )
-    grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
-    pre = check_preconditions(p)
-    status, b_lo, b_hi = _boundary_cells(p, grid)
-    cells, q_states, _, _ = _queries(p, grid, status)
-    n_q = q_states.shape[0]
-    verts = _vertices(p)
-    n_v = verts.shape[0]
-    d = len(p.dims)
+    return _Inputs(cand, sc, ts, p)
 
-    # one answer per query (the first), with its distance from the query point
-    f_hat = np.full((n_q, len(p.states)), np.nan)
-    start = np.full((n_q, len(p.states)), np.nan)
+
+def _answers(inp: _Inputs, q_states: F64) -> tuple[F64, F64, F64]:
+    """Per query: the finite-difference velocity ``(s′ − s)/Δt`` and start state of its first
+    answer within ``max_query_distance`` (NaN otherwise), and that answer's distance."""
+    p, ts, sc = inp.problem, inp.transitions, inp.constants
+    n_q, n_s = q_states.shape[0], len(p.states)
+    f_hat = np.full((n_q, n_s), np.nan)
+    start = np.full((n_q, n_s), np.nan)
     dist = np.full(n_q, np.inf)
-    st = np.array(ts.state, dtype=np.float64).reshape(-1, len(p.states))
-    nx = np.array(ts.next_state, dtype=np.float64).reshape(-1, len(p.states))
+    st = np.array(ts.state, dtype=np.float64).reshape(-1, n_s)
+    nx = np.array(ts.next_state, dtype=np.float64).reshape(-1, n_s)
     qi = np.array(ts.query, dtype=np.int64)
     if qi.size and (qi.min() < 0 or qi.max() >= n_q):
         raise InputError(
@@ -192,24 +194,40 @@ def check_sampled(
         )
     first = np.unique(qi, return_index=True)[1]
     qi, st, nx = qi[first], st[first], nx[first]
-    scale = np.ones(len(p.states))
+    scale = np.ones(n_s)
     scale[list(p.f_dims)] = p.domain_hi - p.domain_lo
     dist_q = np.abs((st - q_states[qi]) / scale).max(axis=1)
     use = dist_q <= max(sc.max_query_distance, 1e-12)
     f_hat[qi[use]] = (nx[use] - st[use]) / ts.dt
     start[qi[use]] = st[use]
     dist[qi] = dist_q
+    return f_hat, start, dist
 
-    f_hat = np.reshape(f_hat, (cells.size, d + 1, n_v, -1))
-    start = np.reshape(start, (cells.size, d + 1, n_v, -1))
-    dist = np.reshape(dist, (cells.size, d + 1, n_v))
-    have = np.isfinite(f_hat).all(axis=(1, 2, 3))
 
-    lo, hi = grid.boxes(cells)
+@dataclass(frozen=True)
+class _Estimate:
+    """Per cell: the estimated enclosure of f over the domain dims, whether every query had
+    data, and the finite-difference Jacobian and centre velocities (for the constant checks)."""
+
+    f_lo: F64
+    f_hi: F64
+    have: np.ndarray
+    jac: F64
+    centre_f: F64
+
+
+def _estimate_f(inp: _Inputs, lo: F64, hi: F64, f_hat: F64, start: F64, n_v: int) -> _Estimate:
+    """f over each cell from its centre and Jacobian transitions (module doc), hulled over the
+    vertices of W."""
+    p, sc = inp.problem, inp.constants
+    n, d = lo.shape
+    f_hat = np.reshape(f_hat, (n, d + 1, n_v, -1))
+    start = np.reshape(start, (n, d + 1, n_v, -1))
+    have = np.asarray(np.isfinite(f_hat).all(axis=(1, 2, 3)))
     r = 0.5 * (hi - lo)
     fd = list(p.f_dims)
     centre_f = f_hat[:, 0]  # (C, V, n)
-    jac = np.empty((cells.size, n_v, len(p.states), d))
+    jac = np.empty((n, n_v, len(p.states), d))
     for i in range(d):
         step = start[:, i + 1, :, fd[i]] - start[:, 0, :, fd[i]]
         step = np.where(step != 0, step, np.nan)
@@ -225,57 +243,19 @@ def check_sampled(
         warnings.simplefilter("ignore", RuntimeWarning)
         f_lo = np.nanmin(centre_f - spread - bloat[:, None, None], axis=1)[:, fd]
         f_hi = np.nanmax(centre_f + spread + bloat[:, None, None], axis=1)[:, fd]
+    return _Estimate(f_lo, f_hi, have, jac, centre_f)
 
-    lb = leaf_bounds(p, lo, hi, tight=s.tight)
-    lie = dot_lower(lb.g_lo, lb.g_hi, f_lo, f_hi)
-    ok = have & np.isfinite(lie) & (lie > s.tau)
 
-    # the per-cell arrays in the interval mode's layout
-    status[cells] = np.where(ok, CERTIFIED, UNDECIDED)
-    zero, pair = proven_zeros(p, lo, hi)
-    dom_w = p.domain_hi - p.domain_lo
-    area = _area(lb.g_lo, lb.g_hi, lo, hi, dom_w)
-    n_dims = d
-    result_cells = ChunkResult(
-        index=np.arange(grid.n_cells, dtype=np.int64),
-        status=status,
-        b_index=cells.astype(np.int64),
-        zero=zero,
-        zero_pair=pair,
-        b_lo=b_lo[cells],
-        b_hi=b_hi[cells],
-        lie_lo=np.where(np.isfinite(lie), lie, np.nan),
-        orient=_orientation(lb.g_lo, lb.g_hi, grid.widths()),
-        area_total=area,
-        area_leak=np.where(ok, 0.0, area),
-        leaves=np.ones(cells.size, dtype=np.int64),
-        leak_lo=np.where(ok[:, None], np.nan, lo),
-        leak_hi=np.where(ok[:, None], np.nan, hi),
-    )
-    _ = n_dims
-    sep_unsafe = [
-        check_box(p, grid, s, b, i, unsafe=True, status=status) for i, b in enumerate(cand.unsafe)
-    ]
-    sep_init = [
-        check_box(p, grid, s, b, i, unsafe=False, status=status) for i, b in enumerate(cand.initial)
-    ]
-    from abfcert.check.cells import _enclosure
-
-    enc_failed, enc_worst = _enclosure(p, grid, s, result_cells.index, status)
-    result_cells.enclosure_failed, result_cells.enclosure_worst = enc_failed, enc_worst
-    hidden_res = None
-    if p.hidden:
-        from abfcert.check.hidden import HiddenResult
-
-        hidden_res = HiddenResult(False, 0, 0)  # the sampled mode cannot prove invariance
-    pred = _assemble(
-        cand, candidate_bytes, p, grid, s, pre, result_cells, sep_unsafe, sep_init, hidden_res
-    )
-
-    # constants against the data
+def _sampled_record(
+    inp: _Inputs, transitions_bytes: bytes, est: _Estimate, n_cells: int, dist: F64
+) -> cm.Sampled:
+    """The constants, the data's coverage, and the constants compared with the data."""
+    sc, fd = inp.constants, list(inp.problem.f_dims)
     acc = np.abs(
         np.einsum(
-            "cvji,cvi->cvj", np.nan_to_num(jac[:, :, fd, :]), np.nan_to_num(centre_f[:, :, fd])
+            "cvji,cvi->cvj",
+            np.nan_to_num(est.jac[:, :, fd, :]),
+            np.nan_to_num(est.centre_f[:, :, fd]),
         )
     ).max(initial=0.0)
     checks = [
@@ -286,24 +266,77 @@ def check_sampled(
             agrees=bool(acc <= sc.accel_bound),
         ),
     ]
-    sampled = cm.Sampled(
+    finite = np.isfinite(dist)
+    return cm.Sampled(
         transitions_sha256=sha256_hex(transitions_bytes),
         constants={k: float(v) for k, v in sc.model_dump().items()},
-        queried_cells=int(cells.size),
-        cells_without_data=int((~have).sum()),
-        max_distance=float(np.nanmax(np.where(np.isfinite(dist), dist, np.nan)))
-        if np.isfinite(dist).any()
-        else None,
+        queried_cells=n_cells,
+        cells_without_data=int((~est.have).sum()),
+        max_distance=float(np.nanmax(np.where(finite, dist, np.nan))) if finite.any() else None,
         constant_checks=checks,
     )
-    wall = time.perf_counter() - t0
-    pred = pred.model_copy(
-        update={"sampled": sampled, "timings": cm.Timings(wall_seconds=round(wall, 3), stages={})}
+
+
+def check_sampled(
+    candidate_bytes: bytes, transitions_bytes: bytes, settings: Settings
+) -> CheckResult:
+    """Estimate the certificate from recorded transitions (evidence ``estimated``)."""
+    t0 = time.perf_counter()
+    s = replace(settings, mode="sampled")
+    inp = _load(candidate_bytes, transitions_bytes)
+    cand, p = inp.cand, inp.problem
+    grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
+    pre = check_preconditions(p)
+    status, b_lo, b_hi = _boundary_cells(p, grid)
+    cells, q_states, _, _ = _queries(p, grid, status)
+    f_hat, start, dist = _answers(inp, q_states)
+    lo, hi = grid.boxes(cells)
+    n_v = _vertices(p).shape[0]
+    est = _estimate_f(inp, lo, hi, f_hat, start, n_v)
+
+    lb = leaf_bounds(p, lo, hi, tight=s.tight)
+    lie = dot_lower(lb.g_lo, lb.g_hi, est.f_lo, est.f_hi)
+    ok = est.have & np.isfinite(lie) & (lie > s.tau)
+    status[cells] = np.where(ok, CERTIFIED, UNDECIDED)
+
+    # the per-cell arrays in the interval mode's layout (no refinement: one leaf per cell)
+    zero, pair = proven_zeros(p, lo, hi)
+    area = level_set_area(lb.g_lo, lb.g_hi, lo, hi, p.domain_hi - p.domain_lo)
+    index = np.arange(grid.n_cells, dtype=np.int64)
+    enc_failed, enc_worst = enclosure_failures(p, grid, s, index, status)
+    result_cells = ChunkResult(
+        index=index,
+        status=status,
+        b_index=cells.astype(np.int64),
+        zero=zero,
+        zero_pair=pair,
+        b_lo=b_lo[cells],
+        b_hi=b_hi[cells],
+        lie_lo=np.where(np.isfinite(lie), lie, np.nan),
+        orient=orientation(lb.g_lo, lb.g_hi, grid.widths()),
+        area_total=area,
+        area_leak=np.where(ok, 0.0, area),
+        leaves=np.ones(cells.size, dtype=np.int64),
+        leak_lo=np.where(ok[:, None], np.nan, lo),
+        leak_hi=np.where(ok[:, None], np.nan, hi),
+        enclosure_failed=enc_failed,
+        enclosure_worst=enc_worst,
     )
-    statement: dict[str, object] = {
-        "_type": cm.STATEMENT_TYPE,
-        "subject": [{"name": cand.name, "digest": {"sha256": sha256_hex(candidate_bytes)}}],
-        "predicateType": cm.PREDICATE_TYPE,
-        "predicate": pred.model_dump(mode="json"),
-    }
-    return CheckResult(statement, pred, result_cells, p)
+    unsafe = [
+        check_box(p, grid, s, b, i, unsafe=True, status=status) for i, b in enumerate(cand.unsafe)
+    ]
+    initial = [
+        check_box(p, grid, s, b, i, unsafe=False, status=status) for i, b in enumerate(cand.initial)
+    ]
+    # the sampled mode cannot prove hidden-state invariance
+    hidden = HiddenResult(False, 0, 0) if p.hidden else None
+    outcome = payload.Outcome(
+        cand, candidate_bytes, p, grid, s, pre, result_cells, unsafe, initial, hidden
+    )
+    pred = payload.predicate(outcome).model_copy(
+        update={
+            "sampled": _sampled_record(inp, transitions_bytes, est, int(cells.size), dist),
+            "timings": cm.Timings(wall_seconds=round(time.perf_counter() - t0, 3), stages={}),
+        }
+    )
+    return CheckResult(payload.statement(cand, candidate_bytes, pred), pred, result_cells, p)

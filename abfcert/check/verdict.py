@@ -1,4 +1,4 @@
-"""Verdicts (evidence × class) and the claim sentence.
+"""Verdicts (evidence × class).
 
 Evidence: ``proved`` (interval mode, every assumption proved), ``conditional`` (interval mode,
 an assumption such as H not proved — named), ``estimated`` (sampled mode). Class: ``barrier``
@@ -11,6 +11,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from abfcert.check.settings import CLASS_ORDER, EVIDENCE_ORDER
+
+
+def failures(
+    *,
+    separation_proved: bool,
+    enclosure_failed: int,
+    cross_check_passed: bool | None,
+    gamma_failures: int,
+) -> list[str]:
+    """The reasons that reject a candidate whatever its ε."""
+    out = []
+    if not separation_proved:
+        out.append("separation not proved")
+    if enclosure_failed:
+        out.append(f"enclosure failed on {enclosure_failed} cells touching the domain boundary")
+    if cross_check_passed is False:
+        out.append("the symbolic cross-check of the embedded equations failed")
+    if gamma_failures:
+        out.append(f"L_f B + γB > τ not proved on {gamma_failures} cells inside {{B ≥ 0}}")
+    return out
 
 
 @dataclass(frozen=True)
@@ -51,39 +71,3 @@ def decide(
         and CLASS_ORDER[klass] >= CLASS_ORDER[require[1]]
     )
     return VerdictResult(evidence, klass, epsilon, meets, reasons)
-
-
-def claim_sentence(
-    *,
-    disturbances: list[tuple[str, float, float]],
-    hidden: list[str],
-    hidden_proved: bool | None,
-    tau: float,
-    loop: str,
-    condition: str,
-    gamma: float | None,
-    sampled: bool,
-    certified: int,
-    cross_checked: bool | None,
-) -> tuple[str, str, list[str], list[str]]:
-    """(text, symbols, assumptions, estimated) — nothing in a report may claim more."""
-    w_text = "".join(f" and every {n} ∈ [{a:g}, {b:g}]" for n, a, b in disturbances)
-    h_text = " and every hidden state in H" if hidden else ""
-    cond_sym = "L_f B(x) > τ" if condition == "boundary" else f"L_f B(x) + {gamma:g}·B(x) > τ"
-    verb = "is estimated (sampled mode, not proved) to hold" if sampled else "holds"
-    text = (
-        f"For every x in the {certified:,} certified boundary cells with B(x) = 0"
-        f"{w_text}{h_text}, {cond_sym} with τ = {tau:g}; this {verb} for the "
-        f"{'continuous-time feedback loop' if loop == 'continuous' else 'sample-and-hold loop'}"
-        " with the controls saturated to the actuator box."
-    )
-    symbols = f"∀x ∈ C ∩ {{B = 0}}, ∀w ∈ W{', ∀h ∈ H' if hidden else ''}: {cond_sym}, τ = {tau!r}"
-    assumptions = []
-    if hidden and not hidden_proved:
-        assumptions.append("the hidden states stay in H (not proved)")
-    if cross_checked is None:
-        assumptions.append("the candidate's own equations model the vehicle (not cross-checked)")
-    estimated = ["ε_area (surface-area share of the leaks)"]
-    if sampled:
-        estimated.insert(0, "every Lie-derivative bound (finite differences of transitions)")
-    return text, symbols, assumptions, estimated

@@ -20,6 +20,7 @@ import numpy as np
 
 from abfcert.check.bounds import control_bounds, f_bounds, point_value_bounds
 from abfcert.check.problem import Problem
+from abfcert.check.zeros import probe_points
 from abfcert.interval.affine import dot_upper
 from abfcert.interval.batching import map_fixed_batches
 from abfcert.interval.rounding import F64
@@ -39,6 +40,18 @@ class Witnesses:
     p_plus: F64
     fixed: F64  # (N, V) the full variable vector (domain columns hold the point)
     lie_upper: F64  # (N,)
+
+    def take(self, rows: np.ndarray) -> Witnesses:
+        return Witnesses(*(getattr(self, f)[rows] for f in Witnesses.__dataclass_fields__))
+
+    @staticmethod
+    def concat(parts: list[Witnesses]) -> Witnesses:
+        return Witnesses(
+            *(
+                np.concatenate([getattr(w, f) for w in parts])
+                for f in Witnesses.__dataclass_fields__
+            )
+        )
 
 
 def _point_vars(p: Problem, x: F64, fixed: F64) -> F64:
@@ -77,19 +90,10 @@ def lie_upper_fixed(p: Problem, lo: F64, hi: F64, fixed: F64, *, tight: bool = T
     return map_fixed_batches(rows, [lo, hi, fixed])[0]
 
 
-def _corner_points(lo: F64, hi: F64) -> F64:
-    d = lo.shape[1]
-    k = 1 << d
-    bits = (np.arange(k)[:, None] >> np.arange(d)[None, :]) & 1
-    corners = np.where(bits[None] == 1, hi[:, None, :], lo[:, None, :])
-    centre = (0.5 * lo + 0.5 * hi)[:, None, :]
-    return np.concatenate([centre, corners], axis=1)  # (N, 1 + 2^d, d)
-
-
 def _locate_roots(p: Problem, lo: F64, hi: F64) -> tuple[F64, np.ndarray]:
     """A float root of B per leaf (bisection between a negative and a positive point)."""
     n, d = lo.shape
-    pts = _corner_points(lo, hi)
+    pts = probe_points(lo, hi)
     # deterministic extra interior points (a fixed pattern, the same for every leaf)
     frac = np.random.default_rng(20261212).random((16, d))
     interior = lo[:, None, :] + frac[None, :, :] * (hi - lo)[:, None, :]

@@ -7,7 +7,7 @@ import pytest
 import test_known_answers as ka
 
 import abfcert.check.bounds as bounds
-import abfcert.check.cells as cells
+import abfcert.check.enclosure as enclosure
 from abfcert.interval.affine import dot_lower
 
 
@@ -48,7 +48,9 @@ def test_dropped_hidden_dimension_is_caught(monkeypatch: pytest.MonkeyPatch) -> 
 def test_dropped_enclosure_check_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
     assert ka.enclosure_ok()
     monkeypatch.setattr(
-        cells, "_enclosure", lambda *a, **k: (np.empty(0, dtype=np.int64), np.empty(0))
+        enclosure,
+        "enclosure_failures",
+        lambda *a, **k: (np.empty(0, dtype=np.int64), np.empty(0)),
     )
     assert not ka.enclosure_ok()
 

@@ -1,0 +1,41 @@
+"""The claimed condition on a leaf, and the γ form's interior check.
+
+Boundary form (the paper): ``L_f B > τ`` on the boundary cells. γ form:
+``L_f B + γB > τ`` on every cell of ``{B ≥ 0} ∩ D``; from lower bounds,
+``L_f B + γB ≥ lie_lo + γ·b_lo`` (γ > 0)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from abfcert.check.bisect import prove_by_bisection
+from abfcert.check.bounds import LeafBounds, leaf_bounds
+from abfcert.check.grid import Grid
+from abfcert.check.problem import Problem
+from abfcert.check.settings import Settings
+from abfcert.interval.rounding import F64
+
+
+def certifies(p: Problem, lb: LeafBounds, tau: float) -> np.ndarray:
+    """Per leaf, whether the claimed condition is proved (NaN bounds prove nothing)."""
+    if p.gamma is None:
+        return lb.lie_lo > tau
+    with np.errstate(invalid="ignore"):
+        total = lb.lie_lo + p.gamma * lb.b_lo
+    return np.where(np.isnan(total), False, total > tau)
+
+
+def interior_failures(
+    p: Problem, grid: Grid, s: Settings, cells: np.ndarray
+) -> tuple[int, np.ndarray]:
+    """γ form only: cells proved inside where ``L_f B + γB > τ`` could not be proved (after
+    refinement). Returns their number and the first few indices."""
+    if p.gamma is None or cells.size == 0:
+        return 0, np.empty(0, dtype=np.int64)
+    lo, hi = grid.boxes(cells)
+
+    def holds(a: F64, b: F64) -> tuple[np.ndarray, None]:
+        return certifies(p, leaf_bounds(p, a, b, tight=s.tight), s.tau), None
+
+    failed = prove_by_bisection(lo, hi, holds, depth=s.depth).failed
+    return int(failed.size), cells[failed[:100]]
