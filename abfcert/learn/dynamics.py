@@ -13,8 +13,8 @@ from collections.abc import Callable, Sequence
 
 import sympy
 
+from abfcert.systems.language import symbol
 from abfcert.systems.models import ModelSpec
-from abfcert.systems.parser import symbol
 
 Scalar = Callable[[Sequence[float]], float]
 

@@ -4,6 +4,7 @@ symbolic cross-check of the built-in models against a first-principles derivatio
 from __future__ import annotations
 
 from abfcert.systems.crosscheck import CrossCheckItem, CrossCheckResult, cross_check
+from abfcert.systems.language import symbol
 from abfcert.systems.models import (
     BUILTIN_MODELS,
     ModelSpec,
@@ -11,7 +12,8 @@ from abfcert.systems.models import (
     get_model,
     kinematic_bicycle,
 )
-from abfcert.systems.parser import parse_expression, symbol, to_text
+from abfcert.systems.parser import parse_expression
+from abfcert.systems.printer import to_text
 from abfcert.systems.simulate import rhs, rk4_step
 
 __all__ = [

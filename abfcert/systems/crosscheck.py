@@ -45,8 +45,9 @@ from abfcert.errors import ExpressionError, InputError
 from abfcert.interval.compiler import Program
 from abfcert.systems import reference
 from abfcert.systems.derivation import body_rates, derive_frenet
+from abfcert.systems.language import symbol, unsupported_part
 from abfcert.systems.models import ModelSpec, exact, get_model
-from abfcert.systems.parser import parse_expression, symbol, unsupported_part
+from abfcert.systems.parser import parse_expression
 
 Array = npt.NDArray[np.float64]
 

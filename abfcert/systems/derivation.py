@@ -31,7 +31,7 @@ from typing import cast
 
 import sympy
 
-from abfcert.systems.parser import symbol
+from abfcert.systems.language import symbol
 
 Velocity = Callable[[sympy.Expr], tuple[sympy.Expr, sympy.Expr]]
 

@@ -48,7 +48,8 @@ import sympy
 
 from abfcert.errors import InputError
 from abfcert.interval.compiler import Program
-from abfcert.systems.parser import check_names, parse_expression, symbol, unsupported_part
+from abfcert.systems.language import check_names, symbol, unsupported_part
+from abfcert.systems.parser import parse_expression
 
 
 def exact(value: float) -> sympy.Rational:

@@ -12,8 +12,9 @@ from abfcert.errors import InputError
 from abfcert.systems import crosscheck
 from abfcert.systems.crosscheck import CrossCheckResult, cross_check, reference_rates
 from abfcert.systems.derivation import derive_frenet
+from abfcert.systems.language import symbol
 from abfcert.systems.models import DYNAMIC_EQUATIONS, KINEMATIC_EQUATIONS, get_model
-from abfcert.systems.parser import symbol, to_text
+from abfcert.systems.printer import to_text
 
 FAST = 2000  # points for the wrong-model tests; the defaults run in the passing tests
 

@@ -10,6 +10,7 @@ import pytest
 import sympy
 
 from abfcert.errors import InputError
+from abfcert.systems.language import symbol
 from abfcert.systems.models import (
     ModelSpec,
     dynamic_bicycle,
@@ -17,7 +18,6 @@ from abfcert.systems.models import (
     get_model,
     kinematic_bicycle,
 )
-from abfcert.systems.parser import symbol
 from abfcert.systems.simulate import rhs, rk4_step
 
 

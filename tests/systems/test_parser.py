@@ -10,14 +10,10 @@ from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from abfcert.errors import ExpressionError
+from abfcert.systems.language import MAX_DEPTH, MAX_TEXT_LENGTH, symbol
 from abfcert.systems.models import DYNAMIC_EQUATIONS, KINEMATIC_EQUATIONS, get_model
-from abfcert.systems.parser import (
-    MAX_DEPTH,
-    MAX_TEXT_LENGTH,
-    parse_expression,
-    symbol,
-    to_text,
-)
+from abfcert.systems.parser import parse_expression
+from abfcert.systems.printer import to_text
 
 NAMES = ("x", "y", "z", "a", "b")
 FIELD = "system.equations.theta_e"
