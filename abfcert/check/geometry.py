@@ -27,9 +27,18 @@ def level_set_area(g_lo: F64, g_hi: F64, lo: F64, hi: F64, dom_w: F64) -> F64:
     ``V / Σ|n_i| h_i`` for unit normal n (Cavalieri over the crossing offsets)."""
     g = _finite_mid(g_lo, g_hi)
     h = (hi - lo) / dom_w
-    gn = g * dom_w
     vol = np.prod(h, axis=1)
+    fallback = vol / np.max(h, axis=1)
+    area = _area(g * dom_w, h, vol, fallback)
+    bad = ~np.isfinite(area)
+    if bad.any():  # huge gradients overflow |g|²; the formula is scale-free in g
+        gn = g[bad] * dom_w
+        top = np.abs(gn).max(axis=1, keepdims=True)
+        area[bad] = _area(gn / np.where(top > 0, top, 1.0), h[bad], vol[bad], fallback[bad])
+    return np.where(np.isfinite(area), area, fallback)
+
+
+def _area(gn: F64, h: F64, vol: F64, fallback: F64) -> F64:
     norm = np.sqrt((gn * gn).sum(axis=1))
     denom = (np.abs(gn) * h).sum(axis=1)
-    fallback = vol / np.max(h, axis=1)
-    return np.where(denom > 0, vol * norm / np.where(denom > 0, denom, 1.0), fallback)  # type: ignore[no-any-return]
+    return np.where(denom > 0, vol * norm / np.where(denom > 0, denom, 1.0), fallback)

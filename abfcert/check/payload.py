@@ -23,6 +23,7 @@ from abfcert.check.problem import Problem
 from abfcert.check.separation import BoxResult
 from abfcert.check.settings import Settings
 from abfcert.check.verdict import decide, failures
+from abfcert.errors import InputError
 from abfcert.interval.batching import BATCH_ROWS
 from abfcert.interval.rounding import F64
 from abfcert.schema import certificate as cm
@@ -62,7 +63,12 @@ def histogram(values: F64) -> cm.Histogram:
     pad = 1e-6 * max(1.0, abs(lo), abs(hi))
     if hi - lo < pad:
         lo, hi = lo - pad, hi + pad
-    counts, edges = np.histogram(v, bins=HIST_BINS, range=(lo, hi))
+    if np.isfinite(hi - lo):
+        counts, edges = np.histogram(v, bins=HIST_BINS, range=(lo, hi))
+    else:  # the range itself overflows: edges as convex combinations of the ends
+        t = np.linspace(0.0, 1.0, HIST_BINS + 1)
+        edges = np.unique(lo * (1.0 - t) + hi * t)
+        counts, edges = np.histogram(v, bins=edges)
     return cm.Histogram(
         edges=[float(e) for e in edges], counts=[int(c) for c in counts], below=0, above=0
     )
@@ -79,11 +85,28 @@ def zero_points(cells: ChunkResult) -> list[cm.ZeroPoint]:
     return [cm.ZeroPoint(cell=int(zero_cells[i]), pair=int(zero_pairs[i])) for i in pick]
 
 
+def _source_date_epoch() -> int | None:
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if not epoch:
+        return None
+    if not epoch.isdigit():
+        raise InputError(f"SOURCE_DATE_EPOCH must be a number of seconds, got {epoch!r}")
+    return int(epoch)
+
+
 def issued_at() -> str:
     """Now, or ``SOURCE_DATE_EPOCH`` when set (reproducible builds)."""
-    epoch = os.environ.get("SOURCE_DATE_EPOCH")
-    when = datetime.fromtimestamp(int(epoch), UTC) if epoch else datetime.now(UTC)
+    epoch = _source_date_epoch()
+    when = datetime.now(UTC) if epoch is None else datetime.fromtimestamp(epoch, UTC)
     return when.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def recorded_timings(measured: cm.Timings) -> cm.Timings:
+    """The measured timings, or none under ``SOURCE_DATE_EPOCH`` (with it the certificate of
+    the same candidate and settings is byte-identical from run to run)."""
+    if _source_date_epoch() is None:
+        return measured
+    return cm.Timings(wall_seconds=0.0, stages={})
 
 
 def settings_record(s: Settings) -> cm.SettingsRecord:

@@ -20,6 +20,7 @@ from abfcert.check.grid import Grid
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.settings import Settings
 from abfcert.check.witness import Witnesses
+from abfcert.interval.quiet import quietly
 from abfcert.schema import load_candidate
 
 Progress = Callable[[int, int], None]
@@ -34,6 +35,7 @@ def _init_worker(candidate_bytes: bytes, settings: Settings) -> None:
     _WORKER["settings"] = settings
 
 
+@quietly
 def _work(bounds: tuple[int, int]) -> ChunkResult:
     p, g, s = _WORKER["problem"], _WORKER["grid"], _WORKER["settings"]
     assert isinstance(p, Problem) and isinstance(g, Grid) and isinstance(s, Settings)

@@ -17,6 +17,7 @@ from abfcert.check.bounds import point_value_bounds
 from abfcert.check.environment import environment, fingerprint
 from abfcert.check.findings import Finding
 from abfcert.check.grid import Grid
+from abfcert.check.pool import Progress
 from abfcert.check.problem import Problem
 from abfcert.check.run import CheckResult, check_candidate
 from abfcert.check.settings import Settings
@@ -24,6 +25,7 @@ from abfcert.check.status import UNDECIDED, VIOLATION
 from abfcert.check.witness import verify_witness
 from abfcert.check.zeros import PAIR_BASE, probe_point
 from abfcert.errors import InputError
+from abfcert.interval.quiet import quietly
 from abfcert.schema import certificate as cm
 from abfcert.schema import sha256_hex
 
@@ -95,10 +97,14 @@ def reprove_zero_points(p: Problem, zs: list[cm.ZeroPoint]) -> Finding:
 
 
 def _rerun(
-    pred: cm.Predicate, candidate_bytes: bytes, s: Settings, transitions: bytes | None
+    pred: cm.Predicate,
+    candidate_bytes: bytes,
+    s: Settings,
+    transitions: bytes | None,
+    progress: Progress | None,
 ) -> CheckResult | Finding:
     if pred.settings.mode != "sampled":
-        return check_candidate(candidate_bytes, s)
+        return check_candidate(candidate_bytes, s, progress=progress)
     if transitions is None:
         raise InputError("--recheck of a sampled-mode certificate needs its --transitions")
     from abfcert.check.sampled import check_sampled
@@ -142,18 +148,21 @@ def _bounds_finding(pred: cm.Predicate, rp: cm.Predicate) -> Finding:
     )
 
 
+@quietly
 def recheck(
     pred: cm.Predicate,
     candidate_bytes: bytes,
     *,
     workers: int = 1,
     transitions: bytes | None = None,
+    progress: Progress | None = None,
 ) -> list[Finding]:
-    """Re-run and compare (see the module doc)."""
+    """Re-run and compare (see the module doc); ``progress(done, total)`` as cells are
+    re-checked."""
     st = pred.settings
     if float(st.tau).hex() != st.tau_hex:
         return [Finding("recheck: settings", False, "tau and tau_hex disagree")]
-    res = _rerun(pred, candidate_bytes, recorded_settings(st, workers), transitions)
+    res = _rerun(pred, candidate_bytes, recorded_settings(st, workers), transitions, progress)
     if isinstance(res, Finding):
         return [res]
     out: list[Finding] = []

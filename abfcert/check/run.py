@@ -28,6 +28,7 @@ from abfcert.check.separation import check_box
 from abfcert.check.settings import Settings
 from abfcert.check.status import INSIDE, OUTSIDE, UNDECIDED, VIOLATION
 from abfcert.interval.allocator import keep_freed_memory
+from abfcert.interval.quiet import quietly
 from abfcert.interval.rounding import F64
 from abfcert.schema import certificate as cm
 from abfcert.schema import load_candidate
@@ -66,6 +67,7 @@ class _Stages:
         )
 
 
+@quietly
 def check_candidate(
     candidate_bytes: bytes,
     settings: Settings | None = None,
@@ -117,7 +119,8 @@ def check_candidate(
     outcome = payload.Outcome(
         cand, candidate_bytes, p, grid, s, pre, cells, unsafe, initial, hidden, gamma_failures
     )
-    pred = payload.predicate(outcome).model_copy(update={"timings": st.timings()})
+    timings = payload.recorded_timings(st.timings())
+    pred = payload.predicate(outcome).model_copy(update={"timings": timings})
     return CheckResult(payload.statement(cand, candidate_bytes, pred), pred, cells, p)
 
 

@@ -42,6 +42,7 @@ from abfcert.check.status import BOUNDARY, CERTIFIED, UNDECIDED
 from abfcert.check.zeros import proven_zeros
 from abfcert.errors import InputError
 from abfcert.interval.affine import dot_lower
+from abfcert.interval.quiet import quietly
 from abfcert.interval.rounding import F64
 from abfcert.schema import certificate as cm
 from abfcert.schema import load_candidate, parse_json, sha256_hex, validate
@@ -112,6 +113,7 @@ def _queries(p: Problem, grid: Grid, status: np.ndarray) -> tuple[np.ndarray, F6
     return cells, q_states, q_w, per_cell
 
 
+@quietly
 def emit_queries(candidate_bytes: bytes, path: Path) -> int:
     cand = load_candidate(candidate_bytes)
     if cand.mode.sampled is None:
@@ -277,6 +279,7 @@ def _sampled_record(
     )
 
 
+@quietly
 def check_sampled(
     candidate_bytes: bytes, transitions_bytes: bytes, settings: Settings
 ) -> CheckResult:
@@ -336,7 +339,9 @@ def check_sampled(
     pred = payload.predicate(outcome).model_copy(
         update={
             "sampled": _sampled_record(inp, transitions_bytes, est, int(cells.size), dist),
-            "timings": cm.Timings(wall_seconds=round(time.perf_counter() - t0, 3), stages={}),
+            "timings": payload.recorded_timings(
+                cm.Timings(wall_seconds=round(time.perf_counter() - t0, 3), stages={})
+            ),
         }
     )
     return CheckResult(payload.statement(cand, candidate_bytes, pred), pred, result_cells, p)

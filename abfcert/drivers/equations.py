@@ -16,11 +16,13 @@ import numpy as np
 from abfcert.attest import write_atomic
 from abfcert.check.problem import compile_candidate
 from abfcert.errors import InputError
+from abfcert.interval.quiet import quietly
 from abfcert.schema import load_candidate, parse_json, sha256_hex, validate
 from abfcert.schema.transitions import QuerySet, TransitionSet
 from abfcert.systems.simulate import rk4_step
 
 
+@quietly
 def answer(candidate_bytes: bytes, queries_bytes: bytes, *, substeps: int = 10) -> TransitionSet:
     cand = load_candidate(candidate_bytes)
     qs = validate(QuerySet, parse_json(queries_bytes, what="queries"), what="queries")

@@ -12,6 +12,7 @@ over the whole domain before the program's values mean anything.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -323,13 +324,22 @@ _POINT_UNARY: dict[str, Callable[[F64], F64]] = {
 }
 
 
+def _float(q: object) -> float:
+    """The float nearest an exact constant, ±inf beyond the largest float."""
+    assert isinstance(q, Fraction)
+    try:
+        return float(q)
+    except OverflowError:
+        return math.inf if q > 0 else -math.inf
+
+
 def _eval_point(node: _Node, vals: list[F64], inputs: Sequence[F64], shape: tuple[int, ...]) -> F64:
     op = node.op
     a = [vals[i] for i in node.args]
     if op == "sym":
         return inputs[int(node.value)]  # type: ignore[call-overload]
     if op == "const":
-        return np.full(shape, np.pi if node.value == "pi" else float(node.value))  # type: ignore[arg-type]
+        return np.full(shape, np.pi if node.value == "pi" else _float(node.value))
     if op == "add":
         return np.sum(np.broadcast_arrays(*a), axis=0) if len(a) > 2 else a[0] + a[1]
     if op == "mul":

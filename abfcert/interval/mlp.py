@@ -79,9 +79,10 @@ def build_network(layers: Sequence[tuple[F64, F64, str]]) -> Network:
     net = Network(tuple(dense))
     if net.one_hidden_scalar:
         w1, w2 = dense[0].weight, dense[1].weight[0]
-        m = w2[:, None] * w1  # M_ji, rounded once: |M* − M| ≤ u|M*|
-        grad = AffineLayer.build(m.T, None, rel_uncertainty=1.5 * U)
-        net = Network(net.layers, grad)
+        with np.errstate(over="ignore"):
+            m = w2[:, None] * w1  # M_ji, rounded once: |M* − M| ≤ u|M*|
+        if np.isfinite(m).all():  # else the general Jacobian product (it overflows soundly)
+            net = Network(net.layers, AffineLayer.build(m.T, None, rel_uncertainty=1.5 * U))
     return net
 
 

@@ -51,7 +51,10 @@ class TaylorModel:
         w1 = net.layers[0].weight
         w2 = net.layers[1].weight[0]
         n = w1.shape[1]
-        p = (w2[:, None, None] * w1[:, :, None]) * w1[:, None, :]  # (m, n, n), 2 roundings
+        with np.errstate(over="ignore"):
+            p = (w2[:, None, None] * w1[:, :, None]) * w1[:, None, :]  # (m, n, n), 2 roundings
+        if not np.isfinite(p).all():
+            raise ValueError("the Hessian's weight products overflow float64")
         hess = AffineLayer.build(p.reshape(w1.shape[0], n * n).T, None, rel_uncertainty=3.0 * U)
         return TaylorModel(net, hess, np.ascontiguousarray(np.abs(w1).T), n)
 

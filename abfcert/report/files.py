@@ -25,6 +25,7 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
 from abfcert.attest import Check, parse_envelope, verify
 from abfcert.attest.canonical import parse_json
 from abfcert.errors import InputError, VerificationError
+from abfcert.interval.quiet import quietly
 from abfcert.report.monitor import MonitorView
 from abfcert.report.render import ReportInfo, parse_statement, render_report
 from abfcert.report.signature import SignatureInfo
@@ -74,6 +75,7 @@ def matching_candidate(data: bytes, recorded: str) -> Candidate:
     return load_candidate(data)
 
 
+@quietly
 def report_from_envelope(
     envelope: bytes,
     candidate: bytes | None,

@@ -202,6 +202,21 @@ class Barrier(Strict):
         return self
 
 
+class Domain(Box):
+    """The barrier's domain D: a box whose widths are finite in float64 (cell widths and the
+    normalisation into network coordinates are computed from them)."""
+
+    @model_validator(mode="after")
+    def _finite_widths(self) -> Domain:
+        for d, a, b in zip(self.dims, self.lo, self.hi, strict=True):
+            if not math.isfinite(b - a):
+                raise ValueError(
+                    f"the width of {d} overflows float64 (hi − lo = inf): the cells would be "
+                    "meaningless"
+                )
+        return self
+
+
 class Grid(Strict):
     """Base grid: ``cells[i]`` equal cells along the domain's i-th dimension."""
 
@@ -337,7 +352,7 @@ class Candidate(Strict):
     system: System
     controller: Controller
     barrier: Barrier
-    domain: Box
+    domain: Domain
     grid: Grid
     unsafe: list[Box] = Field(min_length=1, max_length=Limits.MAX_BOXES)
     initial: list[Box] = Field(min_length=1, max_length=Limits.MAX_BOXES)
@@ -425,6 +440,7 @@ __all__ = [
     "Claims",
     "Condition",
     "Controller",
+    "Domain",
     "Grid",
     "InputMap",
     "Layer",
