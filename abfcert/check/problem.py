@@ -14,7 +14,7 @@ from fractions import Fraction
 import numpy as np
 import sympy
 
-from abfcert.errors import InputError
+from abfcert.errors import IllDefinedModelError, InputError
 from abfcert.interval import elementary as iv
 from abfcert.interval.compiler import Program
 from abfcert.interval.core import Interval, div, sub
@@ -242,16 +242,41 @@ def _variable_box(c: Candidate, index: dict[str, int]) -> tuple[F64, F64]:
     return var_lo, var_hi
 
 
+def _substitute(
+    expr: sympy.Expr, values: dict[str, float], *, where: str, field: str
+) -> sympy.Expr:
+    """``expr`` with the parameters' exact values; a value that makes it undefined (a division
+    by zero, say) is refused naming the parameter."""
+    out = expr.subs(_params(values))
+    if not out.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+        return out
+    for name, v in values.items():
+        alone = expr.subs(symbol(name), sympy.Rational(Fraction(v)))
+        if alone.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+            raise IllDefinedModelError(
+                f"{name} = {v!r} makes {where} undefined (a division by zero or a pole)",
+                field=f"{field}.{name}",
+            )
+    raise IllDefinedModelError(
+        f"the parameters together make {where} undefined (a division by zero or a pole)",
+        field=field,
+    )
+
+
 def _plant(c: Candidate) -> Program:
     """f over (states, controls, disturbances), the parameters substituted exactly."""
     sysm = c.system
     states = list(sysm.states)
     inputs = [*states, *(u.name for u in sysm.controls), *(w.name for w in sysm.disturbances)]
-    params = _params(sysm.parameters)
     exprs = [
-        parse_expression(
-            sysm.equations[s], [*inputs, *sysm.parameters], field=f"system.equations.{s}"
-        ).subs(params)
+        _substitute(
+            parse_expression(
+                sysm.equations[s], [*inputs, *sysm.parameters], field=f"system.equations.{s}"
+            ),
+            sysm.parameters,
+            where=f"system.equations.{s}",
+            field="system.parameters",
+        )
         for s in states
     ]
     return Program(
@@ -280,9 +305,13 @@ def _policy(c: Candidate, variables: tuple[str, ...]) -> MLPPolicy | AnalyticPol
         )
     assert isinstance(ctrl, AnalyticController)
     names_g = [*variables, *ctrl.parameters]
-    gp = _params(ctrl.parameters)
     laws = [
-        parse_expression(ctrl.laws[u], names_g, field=f"controller.laws.{u}").subs(gp)
+        _substitute(
+            parse_expression(ctrl.laws[u], names_g, field=f"controller.laws.{u}"),
+            ctrl.parameters,
+            where=f"controller.laws.{u}",
+            field="controller.parameters",
+        )
         for u in controls
     ]
     return AnalyticPolicy(

@@ -16,8 +16,28 @@ MAX_FILE_BYTES = 512 * 1024 * 1024
 M = TypeVar("M", bound=BaseModel)
 
 
-def _refuse_constant(name: str) -> Any:
-    raise InputError(f"{name} is not allowed (numbers must be finite)")
+class _NonFinite:
+    """Where JSON had ``NaN``, ``Infinity`` or ``-Infinity`` (located, then refused)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+
+def _locate(obj: Any, path: str = "") -> tuple[str, str] | None:
+    """The path and spelling of the first non-finite constant in ``obj`` (depth first)."""
+    stack: list[tuple[Any, str]] = [(obj, path)]
+    while stack:
+        node, at = stack.pop()
+        if isinstance(node, _NonFinite):
+            return at, node.name
+        if isinstance(node, dict):
+            items = [(v, f"{at}.{k}" if at else str(k)) for k, v in node.items()]
+        elif isinstance(node, list):
+            items = [(v, f"{at}[{i}]") for i, v in enumerate(node)]
+        else:
+            continue
+        stack.extend(reversed(items))
+    return None
 
 
 def read_bytes(path: str | Path, *, what: str = "file", limit: int = MAX_FILE_BYTES) -> bytes:
@@ -36,11 +56,17 @@ def read_bytes(path: str | Path, *, what: str = "file", limit: int = MAX_FILE_BY
 
 
 def parse_json(data: bytes, *, what: str = "file") -> Any:
-    """Strict JSON: UTF-8, no NaN/Infinity, no duplicate keys, bounded nesting."""
+    """Strict JSON: UTF-8 (a leading byte-order mark is allowed), no NaN/Infinity (refused
+    naming their field), no duplicate keys, bounded nesting."""
     try:
-        text = data.decode("utf-8")
+        text = data.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError:
         raise InputError(f"{what} is not UTF-8 text") from None
+    seen: list[_NonFinite] = []
+
+    def constant(name: str) -> _NonFinite:
+        seen.append(_NonFinite(name))
+        return seen[-1]
 
     def no_dupes(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -51,15 +77,22 @@ def parse_json(data: bytes, *, what: str = "file") -> Any:
         return out
 
     try:
-        return json.loads(text, parse_constant=_refuse_constant, object_pairs_hook=no_dupes)
-    except InputError as exc:
-        raise InputError(f"{what}: {exc.message}") from None
+        obj = json.loads(text, parse_constant=constant, object_pairs_hook=no_dupes)
     except RecursionError:
         raise InputError(f"{what} is nested too deeply") from None
     except json.JSONDecodeError as exc:
+        msg = exc.msg.removesuffix(" at")  # "Invalid control character at"
         raise InputError(
-            f"{what} is not valid JSON ({exc.msg} at line {exc.lineno} column {exc.colno})"
+            f"{what} is not valid JSON ({msg} at line {exc.lineno} column {exc.colno})"
         ) from None
+    if seen:
+        found = _locate(obj)
+        at, name = found if found is not None else ("", seen[0].name)
+        raise InputError(
+            f"{name} is not allowed (numbers must be finite)",
+            field=f"{what}.{at}" if at else what,
+        )
+    return obj
 
 
 def _path(loc: tuple[int | str, ...]) -> str:
