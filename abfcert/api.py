@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 
@@ -19,6 +20,10 @@ from abfcert.check.settings import (
     default_workers,
 )
 from abfcert.check.verify import VerifyReport, verify_certificate
+from abfcert.progress import progress_bar
+
+if TYPE_CHECKING:
+    from abfcert.report.render import ReportInfo
 from abfcert.schema import read_bytes
 
 
@@ -67,30 +72,8 @@ def check_bytes(
         return check_sampled(data, read_bytes(transitions, what="transitions"), settings)
     if not show_progress:
         return check_candidate(data, settings)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[rate]}"),
-        TimeElapsedColumn(),
-        console=console or Console(stderr=True),
-        transient=True,
-    ) as bar:
-        task = bar.add_task("checking cells", total=None, rate="")
-        import time
-
-        t0 = time.perf_counter()
-
-        def progress(done: int, total: int) -> None:
-            dt = max(time.perf_counter() - t0, 1e-9)
-            bar.update(task, completed=done, total=total, rate=f"{done / dt:,.0f} cells/s")
-
-        def stage(name: str) -> None:
-            bar.update(task, description=name)
-
-        return check_candidate(data, settings, progress=progress, stage=stage)
+    with progress_bar(console or Console(stderr=True)) as cb:
+        return check_candidate(data, settings, progress=cb.cells, stage=cb.stage)
 
 
 def sign_and_write(statement: dict[str, object], private_key: object, path: Path) -> bytes:
@@ -108,11 +91,11 @@ def write_report(
     path: Path,
     *,
     trusted_keys: list[object] | None = None,
-) -> None:
+) -> ReportInfo:
     """Render the HTML safety report of a signed certificate (atomically)."""
     from abfcert.report import report_from_envelope
 
-    report_from_envelope(envelope, candidate, path, trusted_keys=trusted_keys)  # type: ignore[arg-type]
+    return report_from_envelope(envelope, candidate, path, trusted_keys=trusted_keys)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)

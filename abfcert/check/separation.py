@@ -50,14 +50,14 @@ def check_box(
 ) -> BoxResult:
     """Prove the sign of B on ``box`` cell by cell. Cells the main pass already proved
     outside (for an unsafe box) or inside (for an initial box) hold on their part of the box
-    too; the others are bounded on their intersection with the box."""
+    too; the others are bounded on their intersection with the box and refined. The reported
+    worst bound is over every cell (the ones already proved bounded once, for the record)."""
     blo, bhi = _full_box(p, box)
     all_cells = grid.cells_meeting(blo, bhi)
-    cells = all_cells
+    done = np.zeros(all_cells.size, dtype=bool)
     if status is not None:
         done = status[all_cells] == (0 if unsafe else 1)
-        cells = all_cells[~done]
-    lo, hi = grid.boxes(cells)
+    lo, hi = grid.boxes(all_cells)
     lo = np.maximum(lo, np.array(blo))  # the exact intersection (max/min of floats are exact)
     hi = np.minimum(hi, np.array(bhi))
 
@@ -65,12 +65,20 @@ def check_box(
         v_lo, v_hi = value_bounds(p, a, b, tight=s.tight)
         return (v_hi < 0, v_hi) if unsafe else (v_lo >= 0, v_lo)
 
-    proof = prove_by_bisection(lo, hi, sign_holds, depth=s.depth, worst="max" if unsafe else "min")
-    failed = proof.failed.size
+    todo = np.nonzero(~done)[0]
+    proof = prove_by_bisection(
+        lo[todo], hi[todo], sign_holds, depth=s.depth, worst="max" if unsafe else "min"
+    )
+    scores = [] if proof.worst is None else [proof.worst]
+    if done.any():
+        scores.append(sign_holds(lo[done], hi[done])[1])
     w = None
-    if cells.size and proof.worst is not None:
-        w = float(proof.worst.max() if unsafe else proof.worst.min())
-    failing = tuple(int(c) for c in cells[proof.failed[:100]])
+    if all_cells.size and scores:
+        every = np.concatenate(scores)
+        every = np.where(np.isnan(every), np.inf if unsafe else -np.inf, every)
+        w = float(every.max() if unsafe else every.min())
+    failed = proof.failed.size
+    failing = tuple(int(c) for c in all_cells[todo[proof.failed[:100]]])
     return BoxResult(index, int(all_cells.size), failed == 0, int(failed), w, failing)
 
 

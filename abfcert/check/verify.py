@@ -12,6 +12,7 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
 from abfcert import attest
 from abfcert.check.audit import arithmetic
 from abfcert.check.findings import Finding
+from abfcert.check.pool import Progress
 from abfcert.check.recheck import recheck
 from abfcert.errors import InputError, VerificationError
 from abfcert.schema import certificate as cm
@@ -67,6 +68,7 @@ def verify_certificate(
     do_recheck: bool = False,
     workers: int = 1,
     transitions: bytes | None = None,
+    progress: Progress | None = None,
 ) -> VerifyReport:
     """All the checks; failures are findings (the report says which), bad input raises."""
     rep = VerifyReport()
@@ -102,7 +104,9 @@ def verify_certificate(
             raise InputError("--recheck needs the candidate (--candidate)")
         if rep.ok:
             try:
-                rep.findings += recheck(pred, candidate, workers=workers, transitions=transitions)
+                rep.findings += recheck(
+                    pred, candidate, workers=workers, transitions=transitions, progress=progress
+                )
             except VerificationError as exc:  # bad input (InputError) propagates: exit 2
                 rep.add("recheck", False, exc.one_line())
     return rep

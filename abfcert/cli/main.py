@@ -1,8 +1,10 @@
 """The ``abfcert`` command line.
 
 Exit codes: ``check`` 0 when the verdict meets ``--require``, 1 when it does not; ``verify`` 0
-when every check passes, 1 when any fails (it says which); 2 for bad input everywhere
-(malformed, hostile or ill-posed files or arguments). Errors are one line, never a traceback.
+when every check passes, 1 when any fails (it says which); ``show``/``report`` 1 when the
+signature does not verify; 2 for bad input everywhere (malformed, hostile or ill-posed files or
+arguments, unwritable outputs, usage errors); 3 only for an internal error (a bug). Errors are
+one line, never a traceback.
 """
 
 from __future__ import annotations
@@ -18,13 +20,16 @@ from pathlib import Path  # noqa: E402
 import click  # noqa: E402
 from rich.console import Console  # noqa: E402
 
+from abfcert.cli.params import Requirement  # noqa: E402
+from abfcert.cli.paths import output_path  # noqa: E402
 from abfcert.errors import EXIT_BAD_INPUT, AbfcertError, InputError  # noqa: E402
 
 EXIT_HELP = """\b
 Exit codes:
   0  the verdict meets --require (check) / every check passed (verify)
   1  the verdict does not meet --require / a check failed (it says which)
-  2  bad input: malformed, hostile or ill-posed files or arguments"""
+  2  bad input: malformed, hostile or ill-posed files or arguments
+  3  internal error (a bug in abfcert; ABFCERT_DEBUG=1 shows the traceback)"""
 
 err = Console(stderr=True, highlight=False)
 out = Console(highlight=False, soft_wrap=True)
@@ -65,6 +70,25 @@ class _Group(click.Group):
 
                 return missing
         return super().get_command(ctx, name)
+
+    def main(self, *args: object, standalone_mode: bool = True, **kwargs: object) -> object:  # type: ignore[override]
+        """Click's standalone mode, except that usage errors are one line (exit 2)."""
+        if not standalone_mode:
+            return super().main(*args, standalone_mode=False, **kwargs)  # type: ignore[call-overload]
+        try:
+            rv = super().main(*args, standalone_mode=False, **kwargs)  # type: ignore[call-overload]
+        except click.UsageError as exc:
+            where = exc.ctx.command_path if exc.ctx is not None else "abfcert"
+            msg = " ".join(exc.format_message().split())
+            click.echo(f"error: {msg} (see `{where} --help`)", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+        except click.ClickException as exc:
+            click.echo(f"error: {' '.join(exc.format_message().split())}", err=True)
+            sys.exit(exc.exit_code)
+        except click.exceptions.Abort:
+            click.echo("aborted", err=True)
+            sys.exit(130)
+        sys.exit(rv if isinstance(rv, int) else 0)
 
     def invoke(self, ctx: click.Context) -> object:
         try:
@@ -137,13 +161,10 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
 )
 @click.option(
     "--require",
-    nargs=2,
-    type=(
-        click.Choice(["proved", "conditional", "estimated"]),
-        click.Choice(["barrier", "almost-barrier", "rejected"]),
-    ),
+    type=Requirement(),
     default=None,
-    help="weakest acceptable verdict [default: proved almost-barrier]",
+    help="weakest acceptable verdict, one argument, e.g. 'conditional almost-barrier' "
+    "[default: 'proved almost-barrier']",
 )
 @click.option(
     "--mode",
@@ -201,6 +222,22 @@ def check(
     from abfcert.cli.summary import print_summary
     from abfcert.schema import read_bytes
 
+    out_path = output_path(
+        output or Path(candidate).with_suffix(".certificate.json"),
+        what="certificate",
+        option="--output",
+        inputs=[candidate, transitions, key],
+    )
+    if report_path:
+        output_path(
+            report_path,
+            what="report",
+            option="--report",
+            inputs=[candidate, transitions, key],
+            others=[out_path],
+        )
+    if emit_queries:
+        output_path(emit_queries, what="queries", option="--emit-queries", inputs=[candidate])
     data = read_bytes(candidate, what="candidate")
     settings = build_settings(
         depth=depth,
@@ -211,7 +248,6 @@ def check(
         tau=tau,
         chunk_size=chunk_size,
     )
-    out_path = Path(output) if output else Path(candidate).with_suffix(".certificate.json")
     if emit_queries:
         from abfcert.check.sampled import emit_queries as emit
 
@@ -277,6 +313,7 @@ def verify(
     """Audit a certificate: signature, schema, candidate hash, arithmetic [, re-check]."""
     from abfcert import attest
     from abfcert.check.verify import verify_certificate
+    from abfcert.progress import progress_bar
     from abfcert.schema import read_bytes
 
     env = read_bytes(certificate, what="certificate")
@@ -285,9 +322,16 @@ def verify(
     if recheck and cand is None:
         raise InputError("--recheck needs --candidate")
     trans = read_bytes(transitions, what="transitions") if transitions else None
-    rep = verify_certificate(
-        env, candidate=cand, pubkey=key, do_recheck=recheck, workers=workers, transitions=trans
-    )
+    with progress_bar(err if recheck else None, "re-checking cells") as cb:
+        rep = verify_certificate(
+            env,
+            candidate=cand,
+            pubkey=key,
+            do_recheck=recheck,
+            workers=workers,
+            transitions=trans,
+            progress=cb.cells,
+        )
     for f in rep.findings:
         mark = "[green]ok[/green]  " if f.passed else "[red]FAIL[/red]"
         out.print(f"{mark} {f.name}: {f.detail}")
@@ -321,7 +365,9 @@ def show(certificate: str, pubkey: str | None) -> None:
     sig = f"signature valid, key {v.keyid[:16]}…" + (
         " (the public EXAMPLE key: integrity, not authority)" if v.is_example_key else ""
     )
-    print_summary(pred, out, signature=sig)
+    print_summary(
+        pred, out, signature=sig, timing_label=f"the check took (issued {pred.issued_at})"
+    )
 
 
 @cli.command()
@@ -352,16 +398,28 @@ def keygen(directory: str | None, name: str, force: bool) -> None:
 @click.option("--pubkey", type=click.Path(dir_okay=False), help="trusted public key (PEM)")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
 def report(certificate: str, candidate: str | None, pubkey: str | None, output: str) -> None:
-    """Render the self-contained HTML safety report of a certificate."""
+    """Render the self-contained HTML safety report of a certificate.
+
+    A certificate whose signing key is not known (no --pubkey for it) is still rendered, with
+    the banner saying first that nothing in it is authenticated; the exit code is then 1, as
+    `show` and `verify` fail it."""
     from abfcert import attest
     from abfcert.api import write_report
     from abfcert.schema import read_bytes
 
+    path = output_path(output, what="report", option="--output", inputs=[certificate, candidate])
     env = read_bytes(certificate, what="certificate")
     cand = read_bytes(candidate, what="candidate") if candidate else None
     keys: list[object] | None = [attest.load_public_key(pubkey)] if pubkey else None
-    write_report(env, cand, Path(output), trusted_keys=keys)
+    with err.status("rendering the report (figures)"):
+        info = write_report(env, cand, path, trusted_keys=keys)
     out.print(f"report: {output}")
+    if not info.signature_verified:
+        out.print(
+            "[bold red]signature NOT VERIFIED[/bold red]: the signing key is unknown "
+            "(give it with --pubkey); the report says so in its banner"
+        )
+        sys.exit(1)
 
 
 @cli.command(epilog=EXIT_HELP)
@@ -373,6 +431,7 @@ def drive(queries: str, candidate: str, output: str, substeps: int) -> None:
     """Answer sampled-mode QUERIES by simulating the candidate's equations (built-in driver)."""
     from abfcert.drivers.equations import answer_file
 
+    output_path(output, what="transitions", option="--output", inputs=[queries, candidate])
     n = answer_file(Path(candidate), Path(queries), Path(output), substeps=substeps)
     out.print(f"wrote {n:,} transitions to {output}")
 

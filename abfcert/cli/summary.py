@@ -19,7 +19,13 @@ def _cross(pred: cm.Predicate) -> str:
     return "passed" if cc.passed else "FAILED"
 
 
-def print_summary(pred: cm.Predicate, console: Console, *, signature: str | None = None) -> None:
+def print_summary(
+    pred: cm.Predicate,
+    console: Console,
+    *,
+    signature: str | None = None,
+    timing_label: str = "wall time",
+) -> None:
     c, e, v = pred.counts, pred.epsilon, pred.verdict
     console.print(
         f"[bold]{pred.candidate.name}[/bold]  (candidate sha256 {pred.candidate.sha256[:16]}…)"
@@ -108,4 +114,4 @@ def print_summary(pred: cm.Predicate, console: Console, *, signature: str | None
         console.print(f"  assumes: {a}")
     if signature:
         console.print(signature)
-    console.print(f"[dim]wall time {pred.timings.wall_seconds:.1f} s[/dim]")
+    console.print(f"[dim]{timing_label} {pred.timings.wall_seconds:.1f} s[/dim]")

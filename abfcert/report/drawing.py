@@ -170,6 +170,13 @@ def _meets(lo: np.ndarray, hi: np.ndarray, plane: Plane) -> bool:
     return all(lo[a] <= v <= hi[a] for a, v in plane.fixed.items())
 
 
+BOX_LEGEND = (
+    " Hatched boxes (////) are the unsafe set, dotted green boxes the initial set; "
+    "outlined boxes numbered R1, R2, … are the leaking regions."
+)
+"""What the marks drawn by :func:`draw_boxes` and :func:`draw_regions` mean (for captions)."""
+
+
 def draw_boxes(ax: Axes, sc: Scene, plane: Plane) -> None:
     """The candidate's unsafe (hatched) and initial (dotted green) boxes that meet the plane."""
     for k, (lo, hi) in enumerate(sc.unsafe):

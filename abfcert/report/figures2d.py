@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from abfcert.report.drawing import (
+    BOX_LEGEND,
     ZERO_STYLE,
     Scene,
     code_legend,
@@ -111,8 +112,7 @@ def cell_map_figure(sc: Scene) -> Figure:
         caption=(
             "Every grid cell as the checker decided it: outside (white), inside (pale green), "
             f"{sc.certified_name} boundary (blue), undecided boundary (light red, ▲ markers), "
-            f"{sc.violation_name} (dark red, × markers). Leaking regions are outlined and "
-            "numbered."
+            f"{sc.violation_name} (dark red, × markers)." + BOX_LEGEND
         ),
         alt="Map of the grid cells coloured and marked by the checker's decision.",
         data_uri=uri,

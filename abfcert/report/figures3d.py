@@ -13,6 +13,7 @@ import numpy as np
 
 from abfcert.report.cellmap import CERTIFIED, UNDECIDED, VIOLATION
 from abfcert.report.drawing import (
+    BOX_LEGEND,
     Region,
     Scene,
     draw_boxes,
@@ -150,7 +151,8 @@ def slices_figure(sc: Scene) -> Figure:
                 if sc.b is not None
                 else "; give the candidate to draw B's zero level"
             )
-            + "."
+            + ". The cells are shaded translucently so that the sets and the level show through;"
+            " white is outside {B ≥ 0}, pale green inside." + BOX_LEGEND
         ),
         alt="Two-dimensional slices through the leaking regions with cell decisions.",
         data_uri=uri,

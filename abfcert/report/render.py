@@ -46,6 +46,7 @@ class ReportInfo:
     figures: tuple[str, ...]
     sections: tuple[str, ...]
     notes: tuple[str, ...]
+    signature_verified: bool = True  # False: rendered without verifying the signature
 
 
 @lru_cache(maxsize=4)
@@ -211,4 +212,5 @@ def render_report(
         figures=_figure_keys(ctx),
         sections=ctx["sections"],
         notes=tuple(ctx["notes"]),
+        signature_verified=signature is None or signature.verified,
     )
