@@ -34,8 +34,19 @@ def interior_failures(
         return 0, np.empty(0, dtype=np.int64)
     lo, hi = grid.boxes(cells)
 
-    def holds(a: F64, b: F64) -> tuple[np.ndarray, None]:
-        return certifies(p, leaf_bounds(p, a, b, tight=s.tight), s.tau), None
+    def holds(a: F64, b: F64) -> tuple[np.ndarray, F64]:
+        lb = leaf_bounds(p, a, b, tight=s.tight)
+        return certifies(p, lb, s.tau), lb.lie_lo
 
-    failed = prove_by_bisection(lo, hi, holds, depth=s.depth).failed
+    def fails_at_centre(a: F64, b: F64) -> np.ndarray:
+        """``L_f B + γB < τ`` proved at a point for every disturbance (upper bounds)."""
+        c = 0.5 * a + 0.5 * b
+        lb = leaf_bounds(p, c, c, tight=s.tight)
+        assert p.gamma is not None
+        with np.errstate(invalid="ignore"):
+            return np.asarray(lb.lie_hi + p.gamma * lb.b_hi < s.tau)
+
+    failed = prove_by_bisection(
+        lo, hi, holds, depth=s.depth, max_leaves=s.max_leaves_per_cell, refute=fails_at_centre
+    ).failed
     return int(failed.size), cells[failed[:100]]

@@ -2,7 +2,8 @@
 only if the hidden states stay in H. We try to prove it: on every face of H, over every cell of
 ``{B ≥ 0} ∩ D`` (cells not proved outside) × the face × W, the hidden flow points into H
 (``ḣ_k > 0`` on the face ``h_k = lo_k``, ``ḣ_k < 0`` on ``h_k = hi_k``). Failing cells are
-bisected (observed dimensions) up to the configured depth.
+bisected (observed dimensions) within the leaf budget; a cell where, at a point, the hidden
+flow provably points *out* of H over the whole face is a proven failure and stops there.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 
 from abfcert.check.bisect import prove_by_bisection
 from abfcert.check.bounds import control_bounds, f_bounds, variable_boxes
+from abfcert.check.enclosure import nonnegative_at_centre
 from abfcert.check.grid import Grid
 from abfcert.check.problem import Problem
 from abfcert.check.settings import Settings
@@ -25,10 +27,14 @@ class HiddenResult:
     proved: bool
     faces_checked: int
     failed: int
+    proven_outward: int = 0  # (cell, face) pairs where the flow provably leaves H somewhere
 
 
-def _face_margin(p: Problem, lo: F64, hi: F64, k: int, upper: bool, tight: bool) -> F64:
-    """Lower bound of the inward hidden velocity on one face, per cell."""
+def _face_margin(
+    p: Problem, lo: F64, hi: F64, k: int, upper: bool, tight: bool, *, high: bool = False
+) -> F64:
+    """Lower bound (``high``: upper bound) of the inward hidden velocity on one face, per
+    cell."""
 
     def rows(a: F64, b: F64) -> tuple[F64]:
         v_lo, v_hi = variable_boxes(p, a, b)
@@ -43,6 +49,8 @@ def _face_margin(p: Problem, lo: F64, hi: F64, k: int, upper: bool, tight: bool)
             u_hi = np.broadcast_to(p.control_hi, (a.shape[0], p.control_hi.size))
         f_lo, f_hi = f_bounds(p, v_lo, v_hi, u_lo, u_hi)
         j = p.f_hidden[k]
+        if high:
+            return ((-f_lo[:, j]) if upper else f_hi[:, j],)
         return ((-f_hi[:, j]) if upper else f_lo[:, j],)
 
     return map_fixed_batches(rows, [lo, hi])[0]
@@ -52,17 +60,32 @@ def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> Hidd
     if not p.hidden:
         return HiddenResult(True, 0, 0)
     base_lo, base_hi = grid.boxes(cells)
-    faces = 0
-    failed = 0
+    faces = failed = proven = 0
     for k in range(len(p.hidden)):
         for upper in (False, True):
 
-            def inward(a: F64, b: F64, k: int = k, upper: bool = upper) -> tuple[np.ndarray, None]:
-                return np.asarray(_face_margin(p, a, b, k, upper, s.tight) > 0), None
+            def inward(a: F64, b: F64, k: int = k, upper: bool = upper) -> tuple[np.ndarray, F64]:
+                margin = _face_margin(p, a, b, k, upper, s.tight)
+                return np.asarray(margin > 0), margin
+
+            def outward(a: F64, b: F64, k: int = k, upper: bool = upper) -> np.ndarray:
+                # at a point of {B ≥ 0} the flow leaves H everywhere on the face, for every w
+                c = 0.5 * a + 0.5 * b
+                out = _face_margin(p, c, c, k, upper, s.tight, high=True) < 0
+                return np.asarray(out & nonnegative_at_centre(p, c, c))
 
             faces += cells.size
-            failed += prove_by_bisection(base_lo, base_hi, inward, depth=s.depth).failed.size
-    return HiddenResult(failed == 0, faces, failed)
+            proof = prove_by_bisection(
+                base_lo,
+                base_hi,
+                inward,
+                depth=s.depth,
+                max_leaves=s.max_leaves_per_cell,
+                refute=outward,
+            )
+            failed += proof.failed.size
+            proven += proof.refuted.size
+    return HiddenResult(failed == 0, faces, failed, proven)
 
 
 def recorded_outside_share(

@@ -22,7 +22,7 @@ from abfcert.check.preconditions import PreconditionReport
 from abfcert.check.problem import Problem
 from abfcert.check.separation import BoxResult
 from abfcert.check.settings import Settings
-from abfcert.check.verdict import decide, failures
+from abfcert.check.verdict import Findings, decide, failures, summary
 from abfcert.errors import InputError
 from abfcert.interval.batching import BATCH_ROWS
 from abfcert.interval.rounding import F64
@@ -120,6 +120,8 @@ def settings_record(s: Settings) -> cm.SettingsRecord:
         require=list(s.require),
         witness_depth=s.witness_depth,
         max_leaves_per_cell=s.max_leaves_per_cell,
+        witness_leaves=s.witness_leaves,
+        max_leaves_total=s.max_leaves_total,
         tight=s.tight,
         near_boundary_only=s.near_boundary_only,
         rounding=ROUNDING,
@@ -165,6 +167,19 @@ def predicate(o: Outcome) -> cm.Predicate:
     hidden, unproved = sections.hidden(cand, p, o.hidden)
     cross = sections.cross_check(cand, o.preconditions)
     decisions = encode_decisions(cells.status)
+    findings = Findings(
+        violations=counts.violation,
+        enclosure_failed=enclosure.failed,
+        enclosure_proven=enclosure.proven_failures,
+        separation_failed=[
+            (f"{kind} box {b.index}", b.failed_cells, b.proven_failures)
+            for kind, boxes in (("unsafe", separation.unsafe), ("initial", separation.initial))
+            for b in boxes
+            if not b.proved
+        ],
+        cross_check_failed=cross.performed and cross.passed is False,
+        gamma_failures=o.gamma_failures,
+    )
     verdict = decide(
         sampled=s.mode == "sampled",
         unproved_assumptions=unproved,
@@ -178,6 +193,7 @@ def predicate(o: Outcome) -> cm.Predicate:
         epsilon_max=s.epsilon_max,
         require=s.require,
     )
+    rejection, proven, line = summary(verdict, s.epsilon_max, findings)
     return cm.Predicate(
         issued_at=issued_at(),
         candidate=cm.CandidateRef(
@@ -212,6 +228,9 @@ def predicate(o: Outcome) -> cm.Predicate:
             require=list(s.require),
             meets_requirement=verdict.meets,
             reasons=verdict.reasons,
+            rejection=rejection,
+            proven=proven,
+            summary=line,
         ),
         claim=claim(o, hidden.proved, counts.certified, cross),
         candidate_claims=compare_claims(cand, eps.verdict_value, verdict.klass),
@@ -222,6 +241,7 @@ def predicate(o: Outcome) -> cm.Predicate:
             boundary_sha256=digest(cells.b_index, cells.zero_pair, b_status),
             bounds_sha256=digest(cells.b_lo, cells.b_hi, cells.lie_lo),
         ),
+        refinement=sections.refinement(cells, s) if s.mode == "interval" else None,
         timings=cm.Timings(wall_seconds=0.0, stages={}),
     )
 

@@ -11,19 +11,24 @@ from __future__ import annotations
 import multiprocessing
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from typing import TypeVar
 
 import numpy as np
 
-from abfcert.check.cells import ChunkResult, check_chunk
+from abfcert.check.bisect import LEAVES_IN_MEMORY
+from abfcert.check.cells import ChunkResult, Refined, apply_refined, check_chunk, refine_cells
 from abfcert.check.classify import BLOCK_LEVELS
 from abfcert.check.grid import Grid
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.settings import Settings
+from abfcert.check.status import UNDECIDED
 from abfcert.check.witness import Witnesses
-from abfcert.interval.quiet import quietly
+from abfcert.interval.quiet import quiet, quietly
 from abfcert.schema import load_candidate
 
 Progress = Callable[[int, int], None]
+T = TypeVar("T")
+R = TypeVar("R")
 
 _WORKER: dict[str, object] = {}
 
@@ -52,6 +57,10 @@ _EMPTY: dict[str, tuple[tuple[int, ...], type]] = {
     "leaves": ((0,), np.int64),
     "enclosure_failed": ((0,), np.int64),
     "witness_cells": ((0,), np.int64),
+    "enclosure_proven": ((0,), np.int64),
+    "depth": ((0,), np.int16),
+    "exhausted": ((0,), np.bool_),
+    "witness_levels": ((0,), np.int16),
 }
 """The empty value of every array field of :class:`ChunkResult` that is not float (n, )."""
 
@@ -68,12 +77,15 @@ def merge(parts: list[ChunkResult], d: int) -> ChunkResult:
 
     ws = [x.witnesses for x in parts if x.witnesses is not None and x.witnesses.proved.size]
     arrays = {
-        f: cat(f) for f in ChunkResult.__dataclass_fields__ if f not in ("witnesses", "searched")
+        f: cat(f)
+        for f in ChunkResult.__dataclass_fields__
+        if f not in ("witnesses", "searched", "budget", "opened", "enclosure_leaves")
     }
     return ChunkResult(
-        **arrays,
+        **arrays,  # type: ignore[arg-type]
         witnesses=Witnesses.concat(ws) if ws else None,
         searched=sum(x.searched for x in parts),
+        enclosure_leaves=sum(x.enclosure_leaves for x in parts),
     )
 
 
@@ -84,40 +96,114 @@ def auto_chunk(grid: Grid, target: int = 16_384) -> int:
     return slab * max(1, target // slab)
 
 
+def per_cell_budget(s: Settings, n_open: int) -> int:
+    """The leaf budget of each open cell: the per-cell one, or the global one shared equally
+    over the ``n_open`` cells (whichever is smaller; a global budget of 0 is none). Depends on
+    the grid's results only, never on chunking."""
+    if s.max_leaves_total <= 0:
+        return s.max_leaves_per_cell
+    return max(1, min(s.max_leaves_per_cell, s.max_leaves_total // max(1, n_open)))
+
+
+def _refine_work(args: tuple[np.ndarray, int]) -> Refined:
+    p, g, s = _WORKER["problem"], _WORKER["grid"], _WORKER["settings"]
+    assert isinstance(p, Problem) and isinstance(g, Grid) and isinstance(s, Settings)
+    with quiet():
+        return refine_cells(p, g, s, args[0], args[1])
+
+
+def _groups(open_rows: np.ndarray, budget: int) -> list[np.ndarray]:
+    """Open cells in groups holding at most LEAVES_IN_MEMORY leaves at once."""
+    size = max(1, LEAVES_IN_MEMORY // budget)
+    return [open_rows[a : a + size] for a in range(0, open_rows.size, size)]
+
+
+class _Runner:
+    """Maps a worker function over tasks, in order: in this process, or on a pool of forked
+    workers that compiled the candidate once (started at the first parallel map)."""
+
+    def __init__(self, candidate_bytes: bytes, problem: Problem, grid: Grid, s: Settings) -> None:
+        self.s = s
+        self.init_args = (candidate_bytes, s)
+        self.state: dict[str, object] = {"problem": problem, "grid": grid, "settings": s}
+        self.pool: ProcessPoolExecutor | None = None
+
+    def map(self, fn: Callable[[T], R], tasks: list[T]) -> list[R]:
+        if self.s.workers <= 1 or len(tasks) <= 1:
+            _WORKER.update(self.state)  # this process is the worker
+            return [fn(t) for t in tasks]
+        if self.pool is None:
+            # fork: no re-import of the caller's __main__ (scripts without a main guard work)
+            # and no start-up cost; the workers use no threads (one BLAS thread each)
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            self.pool = ProcessPoolExecutor(
+                max_workers=self.s.workers,
+                mp_context=multiprocessing.get_context(method),
+                initializer=_init_worker,
+                initargs=self.init_args,
+            )
+        return list(self.pool.map(fn, tasks))
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
 def run_cells(
     candidate_bytes: bytes,
     problem: Problem,
     grid: Grid,
     s: Settings,
     progress: Progress | None = None,
+    stage: Callable[[str], None] | None = None,
 ) -> ChunkResult:
-    """The cell pipeline over every cell of ``grid``, in chunks, on ``s.workers`` processes."""
+    """The cell pipeline over every cell of ``grid``: steps 1, 2, 5 chunk by chunk, then the
+    refinement and search of the cells left open, in groups; on ``s.workers`` processes."""
     total = grid.n_cells
     chunk = int(s.chunk_size) if s.chunk_size > 0 else auto_chunk(grid)
     bounds = [(a, min(a + chunk, total)) for a in range(0, total, chunk)]
-    parts: list[ChunkResult] = []
+    runner = _Runner(candidate_bytes, problem, grid, s)
+    try:
+        parts: list[ChunkResult] = []
+        for b, res in zip(bounds, runner.map(_work, bounds), strict=True):
+            parts.append(res)
+            if progress:
+                progress(b[1], total)
+        cells = merge(parts, grid.n_dims)
+        refine_open(cells, s, runner, progress, stage)
+    finally:
+        runner.close()
+    return cells
+
+
+def refine_open(
+    cells: ChunkResult,
+    s: Settings,
+    runner: _Runner,
+    progress: Progress | None = None,
+    stage: Callable[[str], None] | None = None,
+) -> None:
+    """Refine and search the boundary cells their own bound left open (in place)."""
+    b_status = cells.status[np.searchsorted(cells.index, cells.b_index)]
+    open_rows = np.nonzero(b_status == UNDECIDED)[0]
+    if open_rows.size == 0 or s.near_boundary_only:
+        return
+    budget = per_cell_budget(s, open_rows.size)
+    cells.budget, cells.opened = budget, int(open_rows.size)
+    if stage:
+        stage(f"refining {open_rows.size:,} open cells")
+    groups = _groups(open_rows, budget)
+    tasks = [(cells.b_index[g], budget) for g in groups]
+    found: list[Refined] = []
     done = 0
-
-    def record(b: tuple[int, int], res: ChunkResult) -> None:
-        nonlocal done
-        parts.append(res)
-        done += b[1] - b[0]
+    for g, r in zip(groups, runner.map(_refine_work, tasks), strict=True):
+        apply_refined(cells, g, r)
+        found.append(r)
+        done += g.size
         if progress:
-            progress(done, total)
-
-    if s.workers <= 1 or len(bounds) == 1:
-        for b in bounds:
-            record(b, check_chunk(problem, grid, s, np.arange(b[0], b[1], dtype=np.int64)))
-    else:
-        # fork: no re-import of the caller's __main__ (scripts without a main guard work) and
-        # no start-up cost; the workers use no threads (one BLAS thread each)
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        with ProcessPoolExecutor(
-            max_workers=s.workers,
-            mp_context=multiprocessing.get_context(method),
-            initializer=_init_worker,
-            initargs=(candidate_bytes, s),
-        ) as pool:
-            for b, res in zip(bounds, pool.map(_work, bounds), strict=True):
-                record(b, res)
-    return merge(parts, grid.n_dims)
+            progress(done, open_rows.size)
+    ws = [r.witnesses for r in found if r.witnesses is not None and r.witnesses.proved.size]
+    cells.witnesses = Witnesses.concat(ws) if ws else None
+    cells.witness_cells = np.concatenate([r.witness_cells for r in found])
+    cells.witness_levels = np.concatenate([r.witness_levels for r in found])
+    cells.searched = sum(r.searched for r in found)

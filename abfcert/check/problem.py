@@ -8,6 +8,7 @@ that table; f reads the states, the controls and the disturbances.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -16,6 +17,7 @@ import sympy
 
 from abfcert.errors import IllDefinedModelError, InputError
 from abfcert.interval import elementary as iv
+from abfcert.interval.batching import map_fixed_batches
 from abfcert.interval.compiler import Program
 from abfcert.interval.core import Interval, div, sub
 from abfcert.interval.crown import CrownModel
@@ -38,6 +40,9 @@ from abfcert.schema.candidate import (
 )
 from abfcert.systems.language import symbol
 from abfcert.systems.parser import parse_expression
+
+SEARCH_ROWS = 64
+"""Rows per batch of the searches' float evaluations (small: searches evaluate few points)."""
 
 
 def _network(layers: list[Layer]) -> Network:
@@ -107,13 +112,22 @@ class MLPPolicy:
         return _reorder(y, self.order)
 
     def points(self, var: F64) -> F64:
-        y = forward_point(self.net, self.normaliser.points(var))
+        """Plain float controls at points (searches only), on fixed row batches."""
+        y = _rows(lambda v: forward_point(self.net, self.normaliser.points(v)), var)
         if self.squash == "tanh":
             assert self.low is not None and self.high is not None
             y = self.low + (np.tanh(y) + 1.0) * (0.5 * (self.high - self.low))
         out = np.empty_like(y)
         out[:, list(self.order)] = y
         return out
+
+
+def _rows(fn: Callable[[F64], F64], x: F64) -> F64:
+    """``fn`` on fixed row batches: BLAS may round a row by how many rows a product has, and a
+    search's float points must not depend on the cells searched with it."""
+    if x.shape[0] == 0:
+        return fn(x)
+    return map_fixed_batches(lambda a: (fn(a),), [x], rows=SEARCH_ROWS)[0]
 
 
 def _reorder(y: Interval, order: tuple[int, ...]) -> tuple[F64, F64]:
@@ -177,12 +191,18 @@ class BarrierModel:
         return v_lo, v_hi, g.lo, g.hi
 
     def points(self, x: F64) -> F64:
-        return forward_point(self.net, self.normaliser.points(x))[:, 0]
+        """Plain float B at points (searches only), on fixed row batches."""
+        return _rows(lambda v: forward_point(self.net, self.normaliser.points(v))[:, 0], x)
 
     def gradient_points(self, x: F64) -> F64:
+        """Plain float ∇B at points (searches only), on fixed row batches."""
         from abfcert.interval.mlp import gradient_point
 
-        return gradient_point(self.net, self.normaliser.points(x))[:, 0, :] / self.normaliser.scale
+        def grad(v: F64) -> F64:
+            g = gradient_point(self.net, self.normaliser.points(v))[:, 0, :]
+            return g / self.normaliser.scale
+
+        return _rows(grad, x)
 
 
 def _params(values: dict[str, float]) -> dict[sympy.Symbol, sympy.Rational]:

@@ -10,6 +10,7 @@ transitions (their digest must match the certificate's).
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -30,8 +31,11 @@ from abfcert.schema import certificate as cm
 from abfcert.schema import sha256_hex
 
 
-def recorded_settings(st: cm.SettingsRecord, workers: int) -> Settings:
-    """The settings a certificate records, with the search off (witnesses are re-proved)."""
+def recorded_settings(
+    st: cm.SettingsRecord, workers: int, witnesses: Sequence[cm.Witness] = ()
+) -> Settings:
+    """The settings a certificate records, with the search off: the recorded witnesses stop
+    their cells' refinement where they were found, and are re-proved separately."""
     return Settings(
         mode=st.mode,
         depth=st.depth,
@@ -41,9 +45,12 @@ def recorded_settings(st: cm.SettingsRecord, workers: int) -> Settings:
         require=(st.require[0], st.require[1]),
         witness_depth=st.witness_depth,
         max_leaves_per_cell=st.max_leaves_per_cell,
+        witness_leaves=st.witness_leaves,
+        max_leaves_total=st.max_leaves_total,
         tight=st.tight,
         near_boundary_only=st.near_boundary_only,
         search=False,
+        stop_at=tuple((w.cell, w.level) for w in witnesses),
         workers=workers,
     )
 
@@ -162,7 +169,8 @@ def recheck(
     st = pred.settings
     if float(st.tau).hex() != st.tau_hex:
         return [Finding("recheck: settings", False, "tau and tau_hex disagree")]
-    res = _rerun(pred, candidate_bytes, recorded_settings(st, workers), transitions, progress)
+    s = recorded_settings(st, workers, pred.witnesses)
+    res = _rerun(pred, candidate_bytes, s, transitions, progress)
     if isinstance(res, Finding):
         return [res]
     out: list[Finding] = []

@@ -3,12 +3,16 @@
 A pending leaf is split into its 2^d children (tiling it exactly); children whose B bounds
 exclude 0 drop out (``{B = 0}`` does not meet them); the others get their own Lie bound, and
 those that certify are done. A cell is certified when none of its leaves is left pending.
-Refinement stops at ``depth`` levels, or for a cell whose next split would exceed
-``max_leaves_per_cell`` (its leaves are kept whole).
+Refinement is adaptive: it goes on, level after level, for every cell that is still
+undecided, and stops for a cell only when its next split would exceed its leaf budget (its
+leaves are kept whole, pending), when its bounds have overflowed for FUTILE_LEVELS levels, or
+at the settings' maximum depth. Every step depends on the
+cell alone, never on the other cells refined with it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,47 +64,93 @@ class Leaves:
 
 @dataclass(frozen=True)
 class Refinement:
-    """Per boundary cell: leaves examined, worst Lie lower bound over its final leaves (inf when
-    they all dropped out), the level-set area of all its final leaves and of its pending ones;
-    and the leaves left pending (uncertified)."""
+    """Per boundary cell: leaves examined, the deepest level of its final leaves, whether its
+    leaf budget stopped it, the worst Lie lower bound over its final leaves (inf when they all
+    dropped out), the level-set area of all its final leaves and of its pending ones; and the
+    leaves left pending (uncertified)."""
 
     leaves: np.ndarray
+    depth: np.ndarray
+    exhausted: np.ndarray
     lie_worst: F64
     area_total: F64
     area_leak: F64
     pending: Leaves
 
 
-def refine(p: Problem, s: Settings, lo: F64, hi: F64, lb: LeafBounds) -> Refinement:
-    """Refine the boundary cells ``lo, hi`` (their bounds ``lb``) as the module doc says."""
+FUTILE_LEVELS = 2
+"""A cell stops refining once this many successive levels left every one of its pending leaves
+with a non-finite Lie bound (overflow: halving the leaves does not bring it back)."""
+
+SEARCH_EVERY = 2
+"""Levels between two calls of the ``decide`` hook (a violation search) during refinement; the
+first call is after that many levels (most open cells certify within them), the last one at
+the end."""
+
+Decide = Callable[[Leaves, np.ndarray], np.ndarray]
+"""``decide(pending, depth) -> mask``: given pending leaves and every cell's current depth, per
+cell whether it is decided otherwise (a proven violation), so that its refinement stops."""
+
+
+def refine(
+    p: Problem,
+    s: Settings,
+    lo: F64,
+    hi: F64,
+    lb: LeafBounds,
+    *,
+    max_leaves: int | None = None,
+    decide: Decide | None = None,
+) -> Refinement:
+    """Refine the boundary cells ``lo, hi`` (their bounds ``lb``) as the module doc says,
+    adaptively: a cell is refined until it is decided, its leaf budget (``max_leaves``, else
+    the settings') would be exceeded by its next split, or ``s.depth`` levels. ``decide`` is
+    called on the leaves of the cells still being refined every SEARCH_EVERY levels, and on
+    all pending leaves at the end; a cell it decides stops there
+    (its leaves stay pending). A cell's calls depend on its own refinement only."""
+    budget = s.max_leaves_per_cell if max_leaves is None else max_leaves
     n = lo.shape[0]
     dom_w = p.domain_hi - p.domain_lo
     area_total = np.zeros(n)
     lie_worst = lb.lie_lo.copy()
     leaves = np.ones(n, dtype=np.int64)
+    depth = np.zeros(n, dtype=np.int16)
+    exhausted = np.zeros(n, dtype=bool)
     ok0 = certifies(p, lb, s.tau)
     area_total[ok0] = level_set_area(lb.g_lo[ok0], lb.g_hi[ok0], lo[ok0], hi[ok0], dom_w)
     rows = np.nonzero(~ok0)[0]
-    pend = Leaves(rows, lo[rows], hi[rows], lb.lie_lo[rows], lb.g_lo[rows], lb.g_hi[rows])
-    depth = 0 if s.near_boundary_only else s.depth
-    for _ in range(depth):
-        if pend.size == 0:
+    active = Leaves(rows, lo[rows], hi[rows], lb.lie_lo[rows], lb.g_lo[rows], lb.g_hi[rows])
+    frozen = active.take(np.empty(0, dtype=np.int64))
+    futile = np.zeros(n, dtype=np.int8)
+    levels = 0 if s.near_boundary_only else s.depth
+    for level in range(1, levels + 1):
+        done_levels = level - 1
+        if decide is not None and done_levels and done_levels % SEARCH_EVERY == 0 and active.size:
+            done = decide(active, depth)[active.owner]
+            frozen = Leaves.concat(frozen, active.take(np.nonzero(done)[0]))
+            active = active.take(np.nonzero(~done)[0])
+        if active.size == 0:
             break
-        ch_lo, ch_hi, _ = split(pend.lo, pend.hi)
-        k = ch_lo.shape[0] // pend.size
-        parent = np.repeat(pend.owner, k)
+        # over budget: the cell's leaves stay as they are (pending) instead of being split
+        k = 1 << lo.shape[1]
+        counts = np.bincount(active.owner, minlength=n)
+        over_cell = (counts * k + leaves > budget) & (counts > 0)
+        exhausted |= over_cell
+        over = over_cell[active.owner]
+        frozen = Leaves.concat(frozen, active.take(np.nonzero(over)[0]))
+        active = active.take(np.nonzero(~over)[0])
+        if active.size == 0:
+            break
+        ch_lo, ch_hi, _ = split(active.lo, active.hi)
+        parent = np.repeat(active.owner, k)
         real = split_mask(ch_lo, ch_hi)
-        # over budget: keep the parent's leaves as they are instead of splitting them
-        counts = np.bincount(pend.owner, minlength=n)
-        over = (counts * k + leaves > s.max_leaves_per_cell)[pend.owner]
-        kept = pend.take(np.nonzero(over)[0])
-        real &= ~np.repeat(over, k)
-        lie_worst[np.unique(pend.owner[~over])] = np.inf  # refined: worst over the new leaves
+        lie_worst[np.unique(active.owner)] = np.inf  # refined: worst over the new leaves
         ch_lo, ch_hi, parent = ch_lo[real], ch_hi[real], parent[real]
         vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
         crossing = ~((vb_hi < 0) | (vb_lo > 0))  # NaN bounds prove nothing: kept
         ch_lo, ch_hi, parent = ch_lo[crossing], ch_hi[crossing], parent[crossing]
         leaves += np.bincount(parent, minlength=n)
+        depth[np.unique(parent)] = level
         clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight)
         good = certifies(p, clb, s.tau)
         np.add.at(
@@ -108,18 +158,24 @@ def refine(p: Problem, s: Settings, lo: F64, hi: F64, lb: LeafBounds) -> Refinem
             parent[good],
             level_set_area(clb.g_lo[good], clb.g_hi[good], ch_lo[good], ch_hi[good], dom_w),
         )
-        bad = np.nonzero(~good)[0]
-        children = Leaves.of(parent, ch_lo, ch_hi, clb).take(bad)
-        pend = Leaves.concat(children, kept)
         np.minimum.at(lie_worst, parent, clb.lie_lo)
-        if kept.size:
-            break
+        active = Leaves.of(parent, ch_lo, ch_hi, clb).take(np.nonzero(~good)[0])
+        finite = np.bincount(active.owner, np.isfinite(active.lie), minlength=n) > 0
+        pending = np.bincount(active.owner, minlength=n) > 0
+        futile = np.where(pending & ~finite, futile + 1, 0).astype(np.int8)
+        stop = (futile >= FUTILE_LEVELS)[active.owner]
+        exhausted |= futile >= FUTILE_LEVELS
+        frozen = Leaves.concat(frozen, active.take(np.nonzero(stop)[0]))
+        active = active.take(np.nonzero(~stop)[0])
+    pend = Leaves.concat(active, frozen)
+    if decide is not None and pend.size:
+        decide(pend, depth)
     area_leak = np.zeros(n)
     if pend.size:
         a = level_set_area(pend.g_lo, pend.g_hi, pend.lo, pend.hi, dom_w)
         np.add.at(area_total, pend.owner, a)
         np.add.at(area_leak, pend.owner, a)
-    return Refinement(leaves, lie_worst, area_total, area_leak, pend)
+    return Refinement(leaves, depth, exhausted, lie_worst, area_total, area_leak, pend)
 
 
 def leak_hulls(pend: Leaves, n: int) -> tuple[F64, F64]:

@@ -90,7 +90,7 @@ def check_candidate(
     st.done("preconditions")
 
     st.start("cells")
-    cells = run_cells(candidate_bytes, p, grid, s, progress)
+    cells = run_cells(candidate_bytes, p, grid, s, progress, stage)
     st.done("cells")
 
     st.start("separation")

@@ -306,7 +306,7 @@ def check_sampled(
     zero, pair = proven_zeros(p, lo, hi)
     area = level_set_area(lb.g_lo, lb.g_hi, lo, hi, p.domain_hi - p.domain_lo)
     index = np.arange(grid.n_cells, dtype=np.int64)
-    enc_failed, enc_worst = enclosure_failures(p, grid, s, index, status)
+    enc_failed, enc_worst, enc_proven, enc_leaves = enclosure_failures(p, grid, s, index, status)
     result_cells = ChunkResult(
         index=index,
         status=status,
@@ -324,6 +324,10 @@ def check_sampled(
         leak_hi=np.where(ok[:, None], np.nan, hi),
         enclosure_failed=enc_failed,
         enclosure_worst=enc_worst,
+        enclosure_proven=enc_proven,
+        enclosure_leaves=enc_leaves,
+        depth=np.zeros(cells.size, dtype=np.int16),
+        exhausted=np.zeros(cells.size, dtype=bool),
     )
     unsafe = [
         check_box(p, grid, s, b, i, unsafe=True, status=status) for i, b in enumerate(cand.unsafe)

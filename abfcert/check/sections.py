@@ -14,6 +14,7 @@ from abfcert.check.preconditions import PreconditionReport
 from abfcert.check.problem import Problem
 from abfcert.check.regions import leaking_regions
 from abfcert.check.separation import BoxResult, sample_share
+from abfcert.check.settings import Settings
 from abfcert.check.status import CERTIFIED, INSIDE, OUTSIDE, UNDECIDED, VIOLATION
 from abfcert.interval.rounding import F64
 from abfcert.schema import certificate as cm
@@ -107,6 +108,7 @@ def witnesses(p: Problem, cells: ChunkResult) -> list[cm.Witness]:
             p_minus_hex=_hexes(w.p_minus[k]),
             p_plus_hex=_hexes(w.p_plus[k]),
             box_hex=[_hexes(w.box_lo[k]), _hexes(w.box_hi[k])],
+            level=int(cells.witness_levels[k]) if cells.witness_levels.size else 0,
         )
         for k in range(w.proved.size)
     ]
@@ -154,6 +156,8 @@ def box_check(r: BoxResult) -> cm.BoxCheck:
         worst_bound=finite_or_none(r.worst),
         worst_bound_hex=hex_or_none(r.worst),
         failing_cells=list(r.failing),
+        proven_failures=r.proven,
+        leaves_examined=r.leaves,
     )
 
 
@@ -203,6 +207,9 @@ def enclosure(cells: ChunkResult, grid: Grid) -> cm.Enclosure:
         failed=int(cells.enclosure_failed.size),
         worst_upper=finite_or_none(float(worst.max())) if worst.size else None,
         failing_cells=[int(i) for i in cells.enclosure_failed[:MAX_LISTED_CELLS]],
+        proven_failures=int(cells.enclosure_proven.size),
+        proven_cells=[int(i) for i in np.sort(cells.enclosure_proven)[:MAX_LISTED_CELLS]],
+        leaves_examined=cells.enclosure_leaves,
     )
 
 
@@ -242,6 +249,7 @@ def hidden(cand: Candidate, p: Problem, res: HiddenResult | None) -> tuple[cm.Hi
         failed=res.failed,
         recorded_outside_share=share,
         assumption=assumption,
+        proven_outward=res.proven_outward,
     )
     return record, [] if assumption is None else [assumption]
 
@@ -271,4 +279,24 @@ def preconditions(pre: PreconditionReport) -> cm.Preconditions:
             "barrier activations are C¹ (schema)",
             "unsafe and initial boxes are non-empty and inside the domain (schema)",
         ],
+    )
+
+
+def refinement(cells: ChunkResult, s: Settings) -> cm.Refinement:
+    """How far each boundary cell was refined, and where the leaf budget stopped it."""
+    depth = cells.depth if cells.depth.size else np.zeros(cells.b_index.size, dtype=np.int16)
+    exhausted = (
+        cells.exhausted if cells.exhausted.size else np.zeros(cells.b_index.size, dtype=bool)
+    )
+    stopped = np.sort(cells.b_index[exhausted])
+    return cm.Refinement(
+        max_depth=s.depth,
+        leaf_budget_per_cell=cells.budget or s.max_leaves_per_cell,
+        leaf_budget_total=s.max_leaves_total,
+        open_cells=cells.opened,
+        leaves_examined=int(cells.leaves.sum()),
+        depth_needed=[int(c) for c in np.bincount(depth.astype(np.int64), minlength=1)],
+        budget_exhausted=int(stopped.size),
+        budget_exhausted_cells=[int(c) for c in stopped[:MAX_LISTED_CELLS]],
+        searched_cells=cells.searched,
     )

@@ -1,7 +1,9 @@
 """Separation: ``B_U < 0`` on every cell of the unsafe boxes, ``B_L ≥ 0`` on the initial boxes.
 
 Every grid cell that meets a box is checked on its intersection with the box (box edges may
-fall mid-cell), refined by bisection up to the configured depth when a bound fails.
+fall mid-cell), refined by bisection within the leaf budget when a bound fails; a cell where
+the wrong sign is proved at a point (B ≥ 0 in an unsafe box, B < 0 in an initial box) is a
+*proven* failure and is not refined further.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import numpy as np
 
 from abfcert.check.bisect import prove_by_bisection
 from abfcert.check.bounds import value_bounds
+from abfcert.check.enclosure import negative_at_centre, nonnegative_at_centre
 from abfcert.check.grid import Grid
 from abfcert.check.problem import Problem
 from abfcert.check.settings import Settings
@@ -27,6 +30,8 @@ class BoxResult:
     failed_cells: int
     worst: float | None  # unsafe: the largest upper bound; initial: the smallest lower bound
     failing: tuple[int, ...] = ()  # flat indices of (at most 100) cells not proved
+    proven: int = 0  # cells where the wrong sign of B was proved at a point
+    leaves: int = 0  # boxes bounded, refinement included
 
 
 def _full_box(p: Problem, box: Box) -> tuple[list[float], list[float]]:
@@ -65,9 +70,18 @@ def check_box(
         v_lo, v_hi = value_bounds(p, a, b, tight=s.tight)
         return (v_hi < 0, v_hi) if unsafe else (v_lo >= 0, v_lo)
 
+    def wrong_sign(a: F64, b: F64) -> np.ndarray:
+        return nonnegative_at_centre(p, a, b) if unsafe else negative_at_centre(p, a, b)
+
     todo = np.nonzero(~done)[0]
     proof = prove_by_bisection(
-        lo[todo], hi[todo], sign_holds, depth=s.depth, worst="max" if unsafe else "min"
+        lo[todo],
+        hi[todo],
+        sign_holds,
+        depth=s.depth,
+        max_leaves=s.max_leaves_per_cell,
+        worst="max" if unsafe else "min",
+        refute=wrong_sign,
     )
     scores = [] if proof.worst is None else [proof.worst]
     if done.any():
@@ -79,7 +93,17 @@ def check_box(
         w = float(every.max() if unsafe else every.min())
     failed = proof.failed.size
     failing = tuple(int(c) for c in all_cells[todo[proof.failed[:100]]])
-    return BoxResult(index, int(all_cells.size), failed == 0, int(failed), w, failing)
+    leaves = int(proof.leaves.sum()) + int(done.sum())
+    return BoxResult(
+        index,
+        int(all_cells.size),
+        failed == 0,
+        int(failed),
+        w,
+        failing,
+        int(proof.refuted.size),
+        leaves,
+    )
 
 
 def sample_share(p: Problem, points: F64, *, inside: bool) -> float | None:

@@ -90,42 +90,104 @@ def lie_upper_fixed(p: Problem, lo: F64, hi: F64, fixed: F64, *, tight: bool = T
     return map_fixed_batches(rows, [lo, hi, fixed])[0]
 
 
-def _locate_roots(p: Problem, lo: F64, hi: F64) -> tuple[F64, np.ndarray]:
-    """A float root of B per leaf (bisection between a negative and a positive point)."""
-    n, d = lo.shape
-    pts = probe_points(lo, hi)
-    # deterministic extra interior points (a fixed pattern, the same for every leaf)
+def sample_points(lo: F64, hi: F64) -> F64:
+    """The probe points of each leaf and 16 interior points of a fixed pattern (the same for
+    every leaf): shape (N, 17 + 2^d, d)."""
+    d = lo.shape[1]
     frac = np.random.default_rng(20261212).random((16, d))
     interior = lo[:, None, :] + frac[None, :, :] * (hi - lo)[:, None, :]
-    pts = np.concatenate([pts, interior], axis=1)
-    k = pts.shape[1]
-    vals = p.barrier.points(pts.reshape(n * k, d)).reshape(n, k)
+    return np.concatenate([probe_points(lo, hi), interior], axis=1)
+
+
+def float_sign_change(p: Problem, lo: F64, hi: F64) -> np.ndarray:
+    """Whether plain float evaluation of B at the sample points changes sign in each leaf (a
+    ranking heuristic, never a proof)."""
+    n, d = lo.shape
+    pts = sample_points(lo, hi)
+    vals = p.barrier.points(pts.reshape(-1, d)).reshape(n, -1)
+    return np.asarray((vals.min(axis=1) < 0) & (vals.max(axis=1) > 0))
+
+
+ASCENT_STEPS = 24
+
+
+def _toward_sign(p: Problem, x: F64, lo: F64, hi: F64, sign: F64) -> tuple[F64, np.ndarray]:
+    """Projected gradient steps on ``sign·B`` inside the leaf from ``x`` (with backtracking
+    from the leaf's size down), until ``sign·B > 0``: the point reached, and whether it has
+    the wanted sign. Moving along ∇B and sliding along the leaf's faces finds a zero that
+    the sample points straddle only between them."""
+    width = (hi - lo).max(axis=1, keepdims=True)
+    val = sign * p.barrier.points(x)
+    for _ in range(ASCENT_STEPS):
+        todo = val <= 0
+        if not todo.any():
+            break
+        g = sign[:, None] * p.barrier.gradient_points(x)
+        g = np.where(((x <= lo) & (g < 0)) | ((x >= hi) & (g > 0)), 0.0, g)  # along faces
+        nrm = np.sqrt((g * g).sum(axis=1, keepdims=True))
+        u = np.where(nrm > 0, g / np.where(nrm > 0, nrm, 1.0), 0.0)
+        best_x, best_v = x.copy(), val.copy()
+        for t in (1.0, 0.25, 1 / 16, 1 / 256, 1 / 4096, 2.0**-20):
+            trial = np.clip(x + t * width * u, lo, hi)
+            v = sign * p.barrier.points(trial)
+            better = todo & (v > best_v)
+            best_x[better], best_v[better] = trial[better], v[better]
+        x, val = best_x, best_v
+    return x, np.asarray(val > 0)
+
+
+def _locate_roots(p: Problem, lo: F64, hi: F64) -> tuple[F64, np.ndarray]:
+    """A float root of B per leaf: bisection between a negative and a positive sample point,
+    or, where the samples do not change sign, between the best sample and a point of the
+    other sign reached from it along ∇B (:func:`_toward_sign`)."""
+    n, d = lo.shape
+    pts = sample_points(lo, hi)
+    vals = p.barrier.points(pts.reshape(-1, d)).reshape(n, -1)
+    rows = np.arange(n)
     neg = np.argmin(vals, axis=1)
     pos = np.argmax(vals, axis=1)
-    ok = (vals[np.arange(n), neg] < 0) & (vals[np.arange(n), pos] > 0)
-    a = pts[np.arange(n), neg]
-    b = pts[np.arange(n), pos]
+    ok = (vals[rows, neg] < 0) & (vals[rows, pos] > 0)
+    a = pts[rows, neg]
+    b = pts[rows, pos]
+    miss = np.nonzero(~ok)[0]
+    if miss.size:  # every sample has one sign: walk from the best one towards the other sign
+        want = np.where(vals[miss, pos[miss]] > 0, -1.0, 1.0)  # samples all ≥ 0: go below
+        start = np.where((want > 0)[:, None], pts[miss, pos[miss]], pts[miss, neg[miss]])
+        x, found = _toward_sign(p, start, lo[miss], hi[miss], want)
+        up, down = miss[found & (want > 0)], miss[found & (want < 0)]
+        b[up] = x[found & (want > 0)]
+        a[down] = x[found & (want < 0)]
+        ok[miss[found]] = True
     for _ in range(BISECTION_STEPS):
         mid = 0.5 * a + 0.5 * b
-        v = p.barrier.points(mid)
-        below = v < 0
+        below = p.barrier.points(mid) < 0
         a = np.where(below[:, None], mid, a)
         b = np.where(below[:, None], b, mid)
     return 0.5 * a + 0.5 * b, ok
 
 
+MAX_VERTICES = 32
+"""Up to this many vertices of the non-domain variables' box are tried as fixed values."""
+
+
 def _candidate_fixed(p: Problem, n: int) -> list[F64]:
-    """Admissible values of the non-domain variables to try: the midpoint, then each variable
-    at each end of its interval with the others at the midpoint."""
+    """Admissible values of the non-domain variables to try: the midpoint, each variable at
+    each end of its interval with the others at the midpoint, and every vertex of their box
+    when there are at most MAX_VERTICES (the worst disturbance often is a vertex)."""
     mid = 0.5 * p.var_lo + 0.5 * p.var_hi
     cands = [mid]
     dims = set(p.dim_columns)
-    for c in range(p.var_lo.size):
-        if c in dims or p.var_lo[c] == p.var_hi[c]:
-            continue
+    free = [c for c in range(p.var_lo.size) if c not in dims and p.var_lo[c] != p.var_hi[c]]
+    for c in free:
         for end in (p.var_lo[c], p.var_hi[c]):
             v = mid.copy()
             v[c] = end
+            cands.append(v)
+    if 2 < (1 << len(free)) <= MAX_VERTICES:
+        for bits in range(1 << len(free)):
+            v = mid.copy()
+            for i, c in enumerate(free):
+                v[c] = p.var_hi[c] if (bits >> i) & 1 else p.var_lo[c]
             cands.append(v)
     return [np.broadcast_to(v, (n, v.size)).copy() for v in cands]
 
@@ -163,7 +225,9 @@ def _descend(p: Problem, x: F64, fixed: F64, lo: F64, hi: F64) -> F64:
 
 
 def search(p: Problem, lo: F64, hi: F64, *, depth: int, tight: bool = True) -> Witnesses:
-    """Search every leaf (rows of lo/hi) for a proven violation."""
+    """Search every leaf (rows of lo/hi) for a proven violation: boxes around the point found,
+    of half-widths (leaf width)/2^k for k = 2 … depth + 1, all tried at once; the largest
+    proved one is kept."""
     n = lo.shape[0]
     x, has_root = _locate_roots(p, lo, hi)
     cands = _candidate_fixed(p, n)

@@ -50,6 +50,8 @@ class SettingsRecord(Strict):
     require: list[str]
     witness_depth: int
     max_leaves_per_cell: int
+    witness_leaves: int = Field(default=1, description="leaves searched per uncertified cell")
+    max_leaves_total: int = Field(default=0, description="leaf budget of the grid (0: none)")
     tight: bool
     near_boundary_only: bool
     rounding: str
@@ -117,6 +119,9 @@ class Witness(Strict):
     p_minus_hex: list[str]
     p_plus_hex: list[str]
     box_hex: list[list[str]]
+    level: int = Field(
+        default=0, description="refinement depth of the cell when the witness was found"
+    )
 
 
 class LeakingRegion(Strict):
@@ -137,6 +142,10 @@ class BoxCheck(Strict):
     worst_bound: float | None
     worst_bound_hex: str | None
     failing_cells: list[int] = Field(default_factory=list, description="first 100 cells not proved")
+    proven_failures: int = Field(
+        default=0, description="cells where the wrong sign of B was proved at a point"
+    )
+    leaves_examined: int = Field(default=0, description="boxes bounded, refinement included")
 
 
 class SampleStats(Strict):
@@ -162,6 +171,9 @@ class Enclosure(Strict):
     failed: int
     worst_upper: float | None
     failing_cells: list[int]
+    proven_failures: int = Field(default=0, description="cells with B ≥ 0 proved at a point")
+    proven_cells: list[int] = Field(default_factory=list, description="first 100 of them")
+    leaves_examined: int = Field(default=0, description="boxes bounded, refinement included")
 
 
 class ConditionRecord(Strict):
@@ -182,6 +194,9 @@ class Hidden(Strict):
     failed: int
     recorded_outside_share: float | None
     assumption: str | None
+    proven_outward: int = Field(
+        default=0, description="(cell, face) pairs where the hidden flow provably leaves H"
+    )
 
 
 class CrossCheckItem(Strict):
@@ -222,6 +237,30 @@ class Verdict(Strict):
     require: list[str]
     meets_requirement: bool
     reasons: list[str]
+    rejection: Literal["proven", "not proven"] | None = Field(
+        default=None,
+        description="for a rejected candidate: whether something was proved wrong, or only not "
+        "proved right",
+    )
+    proven: list[str] = Field(default_factory=list, description="what was proved wrong")
+    summary: str = Field(default="", description="the verdict in one line")
+
+
+class Refinement(Strict):
+    """Adaptive refinement: each cell left open by its own bound is refined until decided or
+    its leaf budget is spent."""
+
+    max_depth: int
+    leaf_budget_per_cell: int
+    leaf_budget_total: int
+    open_cells: int = Field(description="boundary cells not certified by their own bound")
+    leaves_examined: int
+    depth_needed: list[int] = Field(
+        description="boundary cells by the depth of their final leaves (index = depth)"
+    )
+    budget_exhausted: int = Field(description="cells whose leaf budget stopped the refinement")
+    budget_exhausted_cells: list[int] = Field(description="first 100 of them")
+    searched_cells: int
 
 
 class Claim(Strict):
@@ -308,6 +347,7 @@ class Predicate(Strict):
     zero_points_sample: list[ZeroPoint]
     digests: Digests
     sampled: Sampled | None = None
+    refinement: Refinement | None = None
     timings: Timings
 
 

@@ -50,7 +50,7 @@ def test_dropped_enclosure_check_is_caught(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setattr(
         enclosure,
         "enclosure_failures",
-        lambda *a, **k: (np.empty(0, dtype=np.int64), np.empty(0)),
+        lambda *a, **k: (np.empty(0, dtype=np.int64), np.empty(0), np.empty(0, dtype=np.int64), 0),
     )
     assert not ka.enclosure_ok()
 
