@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from abfcert.schema import certificate as cm
@@ -33,8 +34,15 @@ def print_summary(
     g = pred.grid
     console.print(
         f"grid {' × '.join(map(str, g.cells))} = {g.total:,} cells over ({', '.join(g.dims)}); "
-        f"mode {pred.settings.mode}, depth {pred.settings.depth}, τ = {pred.settings.tau:g}"
+        f"mode {pred.settings.mode}, τ = {pred.settings.tau:g}"
     )
+    ref = pred.refinement
+    if ref is not None:
+        console.print(
+            f"adaptive refinement: {ref.open_cells:,} open cells, {ref.leaves_examined:,} leaves, "
+            f"deepest level {len(ref.depth_needed) - 1} (max {ref.max_depth}), leaf budget "
+            f"{ref.leaf_budget_per_cell:,}/cell, exhausted on {ref.budget_exhausted:,} cells"
+        )
     t = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
     for col in (
         "outside",
@@ -102,10 +110,12 @@ def print_summary(
         console.print(lt)
     color = {"barrier": "green", "almost-barrier": "yellow", "rejected": "red"}[v.klass]
     eps = "n/a" if v.epsilon is None else f"{100 * v.epsilon:.3f} %"
+    line = v.summary or f"{v.evidence} {v.klass}"
+    console.print(f"verdict: [bold {color}]{escape(line)}[/bold {color}]")
     console.print(
-        f"verdict: [bold {color}]{v.evidence} {v.klass}[/bold {color}]  "
-        f"(ε = {eps}, ε_max = {v.epsilon_max:g} from {v.epsilon_max_source}; "
-        f"required {' '.join(v.require)}: {'met' if v.meets_requirement else 'NOT met'})"
+        f"  evidence {v.evidence}; ε = {eps}, ε_max = {v.epsilon_max:g} from "
+        f"{v.epsilon_max_source}; required '{' '.join(v.require)}': "
+        f"{'met' if v.meets_requirement else 'NOT met'}"
     )
     for r in v.reasons:
         console.print(f"  - {r}")

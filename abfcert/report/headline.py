@@ -43,6 +43,9 @@ class Headline:
     meets: bool
     require: str
     sampled: bool
+    rejection: str | None = None  # rejected: "proven" (something was proved wrong) or "not proven"
+    summary: str = ""
+    proven: tuple[str, ...] = ()
 
 
 def unproved_assumptions(pred: Predicate) -> tuple[str, ...]:
@@ -83,6 +86,8 @@ def overclaim(pred: Predicate) -> str | None:
 
 def _verdict_line(pred: Predicate) -> str:
     v = pred.verdict
+    if v.summary:
+        return f"{v.summary} (ε_max source: {v.epsilon_max_source})"
     source = f"ε_max = {num(v.epsilon_max)} (source: {v.epsilon_max_source})"
     if v.klass == "barrier":
         return f"barrier: ε = 0, every boundary cell with a zero is certified; {source}"
@@ -112,4 +117,7 @@ def headline(pred: Predicate) -> Headline:
         meets=v.meets_requirement,
         require=" ".join(v.require),
         sampled=pred.settings.mode == "sampled",
+        rejection=v.rejection,
+        summary=v.summary,
+        proven=tuple(v.proven),
     )

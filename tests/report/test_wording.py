@@ -108,7 +108,8 @@ def test_epsilon_area_is_always_labelled_an_estimate(all_reports):
 
 def test_verdict_line_has_threshold_and_its_source(example):
     text = visible_text(example.html)
-    assert "exceeds ε_max = 0.01 (ε_max source: default)" in text
+    # the one-line verdict (issue #19) names the threshold, then its source
+    assert "exceeds ε_max = 0.01" in text and "(ε_max source: default)" in text
     assert "Requirement proved almost-barrier: not met" not in text  # the requirement is code
     assert "Requirement" in text and "not met" in text
 
