@@ -15,6 +15,8 @@ from abfcert.check.run import CheckResult, check_candidate
 from abfcert.check.settings import (
     DEFAULT_DEPTH,
     DEFAULT_EPSILON_MAX,
+    DEFAULT_MAX_LEAVES_PER_CELL,
+    DEFAULT_MAX_LEAVES_TOTAL,
     DEFAULT_TAU,
     Settings,
     default_workers,
@@ -37,6 +39,8 @@ def build_settings(
     tau: float | None = None,
     chunk_size: int = 0,
     near_boundary_only: bool = False,
+    max_leaves_per_cell: int | None = None,
+    max_leaves_total: int | None = None,
 ) -> Settings:
     return Settings(
         mode=mode or "interval",  # type: ignore[arg-type]
@@ -48,6 +52,10 @@ def build_settings(
         chunk_size=chunk_size,
         workers=default_workers() if workers is None else workers,
         near_boundary_only=near_boundary_only,
+        max_leaves_per_cell=(
+            DEFAULT_MAX_LEAVES_PER_CELL if max_leaves_per_cell is None else max_leaves_per_cell
+        ),
+        max_leaves_total=DEFAULT_MAX_LEAVES_TOTAL if max_leaves_total is None else max_leaves_total,
     )
 
 

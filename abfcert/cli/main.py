@@ -143,9 +143,22 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
 )
 @click.option(
     "--depth",
-    type=click.IntRange(0, 8),
+    type=click.IntRange(0, 60),
     default=None,
-    help="bisection refinement depth [default: 2]",
+    help="deepest refinement level; refinement is adaptive (each open cell until decided or "
+    "its leaf budget is spent), so this is a backstop [default: 30]",
+)
+@click.option(
+    "--max-leaves-per-cell",
+    type=click.IntRange(1, 1 << 24),
+    default=None,
+    help="leaf budget of one cell (refinement, enclosure, separation) [default: 4096]",
+)
+@click.option(
+    "--max-leaves",
+    type=click.IntRange(0, 1 << 40),
+    default=None,
+    help="leaf budget of the whole grid, shared over the open cells; 0: none [default: 16M]",
 )
 @click.option(
     "--workers",
@@ -206,6 +219,8 @@ def check(
     output: str | None,
     key: str | None,
     depth: int | None,
+    max_leaves_per_cell: int | None,
+    max_leaves: int | None,
     workers: int | None,
     epsilon_max: float | None,
     require: tuple[str, str] | None,
@@ -241,6 +256,8 @@ def check(
     data = read_bytes(candidate, what="candidate")
     settings = build_settings(
         depth=depth,
+        max_leaves_per_cell=max_leaves_per_cell,
+        max_leaves_total=max_leaves,
         workers=workers,
         epsilon_max=epsilon_max,
         require=require,
