@@ -31,6 +31,8 @@ out = Console(highlight=False, soft_wrap=True)
 
 
 _LAZY = {
+    "export": ("abfcert.exchange.cli", "export_group", "ONNX and VNN-LIB export (the onnx extra)"),
+    "import": ("abfcert.exchange.cli", "import_group", "Import ONNX networks (the onnx extra)"),
     "torcs": ("abfcert.torcs.cli", "torcs", "TORCS simulator setup and tools (the torcs extra)"),
     "train": (
         "abfcert.learn.cli",
