@@ -1,5 +1,6 @@
 """The tooling the project promises, run as tests so CI enforces it: ruff (lint and format)
-over the tree, and mypy --strict over the checker side (the configured strict modules)."""
+over the tree, and mypy --strict over the checker side and the exchange package (the configured
+strict modules)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-STRICT = ["schema", "systems", "interval", "check", "attest"]
+STRICT = ["schema", "systems", "interval", "check", "attest", "exchange"]
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:

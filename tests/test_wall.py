@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CHECKER_SIDE = ("schema", "systems", "interval", "check", "attest", "report", "drivers")
+CHECKER_SIDE = ("schema", "systems", "interval", "check", "attest", "report", "drivers", "exchange")
 FORBIDDEN = (
     "torch",
     "gymnasium",
