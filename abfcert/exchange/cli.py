@@ -164,6 +164,8 @@ def export_vnnlib_command(
     )
     if sel.example_key:
         err.print("note: signed with the public EXAMPLE key (integrity, not authority)")
+    for r in res.graph.rounded:
+        err.print(f"note: the graph holds {r}, rounded to the nearest float64")
     shown = f"{res.cells:,}" + (f" of {sel.available:,}" if res.cells < sel.available else "")
     kind = {"all": "boundary", "uncertified": "uncertified"}.get(which, "undecided")
     out.print(

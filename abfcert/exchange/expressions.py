@@ -5,8 +5,12 @@ rationals); the translation mirrors the checker's float evaluation
 (:meth:`abfcert.interval.compiler.Program.evaluate_point`) node for node: sums and products in
 sympy's argument order, negative integer powers as one division ``numerator / denominator``,
 ``x**n`` as ``Pow`` (``Mul(x, x)`` for n = 2), ``sqrt`` as ``Sqrt``, other rational powers as
-``exp(q log x)``, ``tan`` as ``sin/cos`` (onnxruntime has no float64 ``Tan`` kernel),
-rationals rounded once to the nearest float64. ``atan2(y, x)``, which ONNX
+``exp(q log x)``, ``tan`` as ``sin/cos`` (onnxruntime has no float64 ``Tan`` kernel).
+
+Constants keep their exact values: a rational that is no float64 number (``1/L``, ``0.1``)
+becomes ``Div(p, q)`` of two exact integers, which evaluates to the same correctly rounded
+float as the checker's ``float(p/q)`` while its real value is the model's. Only π and rationals
+whose numerator or denominator exceed 2⁵³ are rounded; they are listed in ``rounded``. ``atan2(y, x)``, which ONNX
 lacks, is ``2 atan(y/(r + x))`` for x > 0 and ``2 atan((r − x)/y)`` otherwise
 (r = √(x² + y²)); the checker has proved the model avoids atan2's cut (x ≤ 0, y = 0), where
 the second form is well conditioned.
@@ -20,6 +24,7 @@ from fractions import Fraction
 import sympy
 
 from abfcert.errors import ExpressionError
+from abfcert.exchange.affine import exact_float
 from abfcert.exchange.builder import GraphBuilder
 
 _UNARY: dict[type, str] = {
@@ -41,6 +46,7 @@ class ExpressionCompiler:
         self.symbols = symbols
         self.batch_ref = batch_ref  # any [batch, 1] value: constants are broadcast against it
         self._memo: dict[sympy.Basic, str] = {}
+        self.rounded: list[str] = []  # constants written as their nearest float64
 
     def column(self, e: sympy.Basic) -> str:
         """``e`` as a ``[batch, 1]`` value (a constant expression is broadcast)."""
@@ -55,7 +61,17 @@ class ExpressionCompiler:
             self._memo[e] = self._build(e)
         return self._memo[e]
 
-    def _number(self, q: Fraction | float) -> str:
+    def _number(self, q: Fraction | int) -> str:
+        q = Fraction(q)
+        if exact_float(q) is not None:
+            return self.b.const([[float(q)]], "k")
+        if max(abs(q.numerator), q.denominator) <= 2**53:  # both integers are float64 numbers
+            p_, q_ = (
+                self.b.const([[float(q.numerator)]], "k"),
+                self.b.const([[float(q.denominator)]], "k"),
+            )
+            return self.b.op("Div", p_, q_)
+        self.rounded.append(f"{q} (as {float(q)!r})")
         return self.b.const([[float(q)]], "k")
 
     def _build(self, e: sympy.Basic) -> str:
@@ -69,7 +85,8 @@ class ExpressionCompiler:
         if isinstance(e, sympy.Float):
             return self._number(Fraction(*(int(v) for v in sympy.Rational(e).as_numer_denom())))
         if e is sympy.pi:
-            return self._number(math.pi)
+            self.rounded.append(f"pi (as {math.pi!r})")
+            return self.b.const([[math.pi]], "pi")
         if e is sympy.E:
             return b.op("Exp", self._number(1))
         if isinstance(e, sympy.Add):

@@ -42,6 +42,7 @@ class Variable:
 class LieGraph:
     model: Any  # onnx.ModelProto
     variables: tuple[Variable, ...]  # X's columns in order
+    rounded: tuple[str, ...] = ()  # constants that are not exact (π, huge rationals)
 
     def serialized(self) -> bytes:
         return bytes(self.model.SerializeToString())
@@ -90,7 +91,7 @@ def lie_graph(p: Problem, *, batch: Batch = 1, saturation: Saturation = "minmax"
         + ", ".join(v.name for v in variables)
     )
     model = b.model([(INPUT, [batch, len(variables)])], [(OUTPUT, [batch, 2])], doc)
-    return LieGraph(model, variables)
+    return LieGraph(model, variables, tuple(exprs.rounded))
 
 
 def point_inputs(p: Problem, x: np.ndarray, fixed: np.ndarray) -> np.ndarray:

@@ -47,7 +47,11 @@ def controls(
             assert out.low is not None and out.high is not None
             low, high = np.array(out.low), np.array(out.high)
             t1 = b.op("Add", b.op("Tanh", y), b.const([[1.0]], "one"))
-            half = b.const((0.5 * (high - low))[None, :], "half")
+            half = b.op(
+                "Mul",
+                b.op("Sub", b.const(high[None, :], "high"), b.const(low[None, :], "low")),
+                b.const([[0.5]], "half"),
+            )  # (high − low)/2, exact in reals
             y = b.op("Add", b.const(low[None, :], "low"), b.op("Mul", t1, half))
         names = [u.name for u in p.candidate.system.controls]
         order = [names.index(u) for u in ctrl.controls]  # network output j drives order[j]

@@ -167,6 +167,7 @@ def _manifest(
         "zero_crossing": bool(zero_crossing and not gamma),
         "saturation": saturation,
         "unsat_means": claim,
+        "rounded_constants": list(graph.rounded),
         "selected": len(sel.cells),
         "available": sel.available,
     }

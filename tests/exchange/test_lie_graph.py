@@ -158,3 +158,22 @@ def test_inputs_are_dims_hidden_disturbances_signals() -> None:
         ("w", "disturbance", -1.0, 1.0),
         ("s", "signal", 0.0, 2.0),
     ]
+
+
+def test_constants_keep_their_exact_values() -> None:
+    """1/L and decimals become Div(p, q) of exact integers; only π is reported as rounded."""
+    import onnx
+
+    p = _problem((KINEMATIC / "candidate.json").read_bytes())
+    g = lie_graph(p)
+    assert g.rounded == ()
+    values = {
+        float(v)
+        for t in g.model.graph.initializer
+        if t.data_type == onnx.TensorProto.DOUBLE and list(t.dims) == [1, 1]
+        for v in onnx.numpy_helper.to_array(t).reshape(-1)
+    }
+    assert {2251799813685248.0, 6530219459687219.0} <= values  # 1/L, for the float L = 2.9
+    c = stable()
+    c["system"]["equations"]["x"] = "-x + 0.001*sin(pi*y)"
+    assert lie_graph(_problem(c)).rounded == (f"pi (as {np.pi!r})",)
