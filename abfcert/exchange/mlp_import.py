@@ -154,17 +154,20 @@ def _linear(steps: list[Step], i: int, width: int | None) -> tuple[np.ndarray, n
             raise InputError(f"{s.label}: unknown Gemm attributes {sorted(s.attrs)}")
         w = m if s.attrs.get("transB", 0) == 1 else m.T
         c = s.const(2)
-        bias = _bias(c, w.shape[0], s) if c is not None else np.zeros(w.shape[0])
+    else:
+        w, c = m.T, None
+    i += 1
+    if c is not None:
+        bias = _bias(c, w.shape[0], s)
+    elif i < len(steps) and steps[i].op == "Add":
+        # a bias-free product followed by Add(constant): the bias (W x + 0 + b = W x + b)
+        other = [k for n, k in enumerate(steps[i].inputs) if n != steps[i].dynamic]
+        if len(other) != 1 or other[0] is None:
+            raise InputError(f"{steps[i].label} needs one constant operand")
+        bias = _bias(other[0], w.shape[0], steps[i])
         i += 1
     else:
-        w = m.T
         bias = np.zeros(w.shape[0])
-        i += 1
-        if i < len(steps) and steps[i].op == "Add":
-            other = [c for k, c in enumerate(steps[i].inputs) if k != steps[i].dynamic]
-            if len(other) == 1 and other[0] is not None:
-                bias = _bias(other[0], w.shape[0], steps[i])
-                i += 1
     if width is not None and w.shape[1] != width:
         raise InputError(
             f"{s.label} reads {w.shape[1]} features but the previous layer gives {width} "

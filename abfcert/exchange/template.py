@@ -62,7 +62,9 @@ def template_squash(t: dict[str, Any]) -> Any:
     return "none" if out.get("squash") in ("none", None) else None
 
 
-def _inputs(given: list[Any], net: Network, field: str) -> list[dict[str, Any]]:
+def _inputs(given: Any, net: Network, field: str) -> list[dict[str, Any]]:
+    if not isinstance(given, list):
+        raise InputError('inputs must be a list of {"source": ...}', field=field)
     if len(given) != net.n_in:
         raise InputError(
             f"the template lists {len(given)} inputs but the ONNX network reads {net.n_in}",

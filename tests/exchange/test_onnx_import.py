@@ -149,6 +149,7 @@ FORMS = {
     "gemm": [("Gemm", W1.T, B1), ("Sigmoid",), ("Identity",), ("Gemm", W2.T, B2)],
     "matmul-add": [("MatMul", W1.T), ("Add", B1), ("Sigmoid",), ("MatMul", W2.T), ("Add", B2)],
     "no-bias": [("Flatten", {"axis": 1}), ("Gemm", W1.T, None), ("Sigmoid",), ("MatMul", W2.T)],
+    "gemm-then-add": [("Gemm", W1.T), ("Add", B1), ("Sigmoid",), ("Gemm", W2.T), ("Add", B2)],
 }
 
 

@@ -297,3 +297,40 @@ def test_missing_extra_is_one_line() -> None:
     assert res.returncode == 2, res.stderr
     assert res.stderr.strip().splitlines() == [res.stderr.strip()]
     assert "needs an extra" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_corrupted_files_fail_only_with_input_errors() -> None:
+    """Random byte flips and truncations of a valid file: read, or refused as bad input."""
+    from abfcert.errors import InputError
+    from abfcert.exchange.onnx_import import read_onnx_network
+
+    rng = np.random.default_rng(18)
+    suffix = [("Tanh",), ("Mul", [3.0, 0.5]), ("Clip", -5.0, 5.0)]
+    model = chain_model(
+        [
+            ("Sub", [0.0, 0.0, 30.0]),
+            ("Div", [1.0, 2.0, 4.0]),
+            GOOD[0],
+            ("Relu",),
+            ("Gemm", np.ones((2, 5)), np.zeros(2), {"transB": 1}),
+            *suffix,
+        ],
+        3,
+        2,
+        constant_nodes=True,
+    )
+    data = model.SerializeToString()
+    outcomes = {"read": 0, "refused": 0}
+    for _ in range(400):
+        d = bytearray(data)
+        for _ in range(int(rng.integers(1, 4))):
+            d[int(rng.integers(len(d)))] = int(rng.integers(256))
+        if rng.random() < 0.2:
+            d = d[: int(rng.integers(len(d)))]
+        try:
+            read_onnx_network(bytes(d), "f", role="controller")
+            outcomes["read"] += 1
+        except InputError as exc:
+            assert "\n" not in exc.one_line()
+            outcomes["refused"] += 1
+    assert outcomes["read"] and outcomes["refused"]
