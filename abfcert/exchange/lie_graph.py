@@ -25,7 +25,7 @@ from abfcert.exchange.builder import Batch, GraphBuilder
 from abfcert.exchange.expressions import ExpressionCompiler
 from abfcert.exchange.gradient import value_and_gradient
 from abfcert.exchange.policy import Saturation, controls
-from abfcert.systems.parser import symbol
+from abfcert.systems.language import symbol
 
 INPUT, OUTPUT = "X", "Y"
 
