@@ -65,45 +65,72 @@ class LeafBounds:
     lie_hi: F64
 
 
-PICARD_ITERATIONS = 8
+CONTRACTIONS = 8
+CONTRACTION_GAIN = 0.01
+"""A leaf stops contracting once an iteration shrinks its enclosure's summed width by less than
+this share (each further one is sound, and adds little)."""
 
 
 def held_state_boxes(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F64]:
-    """Sample-and-hold: an enclosure of the states up to ``dt`` *before* each state of the
-    boxes, for every held control in the actuator box U.
+    """Sample-and-hold: an enclosure ``E`` of every state of the current hold period before a
+    state of the boxes ``X`` (the variable boxes ``v``), so that the held control lies in
+    ``sat(π(E))``.
 
-    If ``X − [0, dt]·f(E, U, W) ⊆ E`` (a Picard test) then every solution that reaches X stayed
-    in E over the preceding ``dt``; we iterate ``E ← X − [0, dt]·f(E)`` with 10 % inflation
-    until the test passes. Where it never passes, E falls back to the whole domain × H (the
-    states before a crossing of {B = 0} lie in {B ≥ 0} ⊂ D). The result is intersected with
-    the domain and H."""
+    Why it is sound. Let a trajectory of the held loop start in ``{B ≥ 0}`` and reach ``X`` at
+    time ``t``, its first exit. Its control on ``[t_k, t]`` is ``u_k = sat(π(x(t_k)))`` with
+    ``t − t_k ≤ Δt``, and every state of that period lies in ``{B ≥ 0} ⊆ D`` (before the
+    first exit), hidden states in H (proved or assumed). For ``s ∈ [t_k, t]``,
+    ``x(s) = x(t) − ∫_s^t f(x(σ), u_k, w(σ)) dσ ∈ X − [0, Δt]·F`` whenever F encloses f over the
+    period's states, ``u_k`` and W (a box is convex, so the integral's mean stays in it). So
+
+    * ``E₀ = D ∩ (X − [0, Δt]·f(D, U, W))`` encloses the period (a velocity bound), and
+    * if ``E_n`` does, then ``x(t_k) ∈ E_n``, ``u_k ∈ sat(π(E_n))``, and
+      ``E_{n+1} = E_n ∩ (X − [0, Δt]·f(E_n, sat(π(E_n)), W))`` does too.
+
+    The contraction keeps the held control's range the policy's over the states it can come
+    from, not the whole actuator box (a Picard test over U grows with U). Every step is an
+    outward-rounded interval operation; the result is intersected with D × H."""
     n_s = len(p.states)
+    n = v_lo.shape[0]
     d_lo, d_hi = p.var_lo[:n_s], p.var_hi[:n_s]
-    x_lo, x_hi = v_lo[:, :n_s], v_hi[:, :n_s]
-    u_lo = np.broadcast_to(p.control_lo, (v_lo.shape[0], p.control_lo.size))
-    u_hi = np.broadcast_to(p.control_hi, (v_lo.shape[0], p.control_hi.size))
-    dt_i = Interval.of(0.0, dt)
-    e_lo, e_hi = x_lo.copy(), x_hi.copy()
-    ok = np.zeros(v_lo.shape[0], dtype=bool)
-    for _ in range(PICARD_ITERATIONS):
-        w_lo, w_hi = v_lo.copy(), v_hi.copy()
+    x = Interval(v_lo[:, :n_s], v_hi[:, :n_s])
+    back = Interval.of(0.0, dt)
+
+    def period(e_lo: F64, e_hi: F64, u_lo: F64, u_hi: F64, rows: np.ndarray) -> tuple[F64, F64]:
+        w_lo, w_hi = v_lo[rows].copy(), v_hi[rows].copy()
         w_lo[:, :n_s], w_hi[:, :n_s] = e_lo, e_hi
         f_lo, f_hi = f_bounds(p, w_lo, w_hi, u_lo, u_hi)
-        step = dt_i * Interval(f_lo, f_hi)
-        c = Interval(x_lo, x_hi) - step
-        inside = ((c.lo >= e_lo) & (c.hi <= e_hi)).all(axis=1)
-        ok |= inside
-        grow = ~ok
-        width = c.hi - c.lo
-        e_lo = np.where(grow[:, None], np.minimum(e_lo, c.lo - 0.1 * width), e_lo)
-        e_hi = np.where(grow[:, None], np.maximum(e_hi, c.hi + 0.1 * width), e_hi)
-        if ok.all():
+        c = Interval(x.lo[rows], x.hi[rows]) - back * Interval(f_lo, f_hi)
+        return np.maximum(e_lo, c.lo), np.minimum(e_hi, c.hi)  # NaN bounds: nothing contracts
+
+    e_lo = np.broadcast_to(d_lo, (n, n_s)).copy()
+    e_hi = np.broadcast_to(d_hi, (n, n_s)).copy()
+    every = np.arange(n)
+    u_shape = (n, p.control_lo.size)
+    e_lo, e_hi = period(
+        e_lo,
+        e_hi,
+        np.broadcast_to(p.control_lo, u_shape),
+        np.broadcast_to(p.control_hi, u_shape),
+        every,
+    )
+    rows = np.arange(n)  # the leaves still contracting by more than CONTRACTION_GAIN
+    for _ in range(CONTRACTIONS):
+        c_lo, c_hi = v_lo[rows].copy(), v_hi[rows].copy()
+        c_lo[:, :n_s], c_hi[:, :n_s] = e_lo[rows], e_hi[rows]
+        u_lo, u_hi = control_bounds(p, c_lo, c_hi)
+        new_lo, new_hi = period(e_lo[rows], e_hi[rows], u_lo, u_hi, rows)
+        before = (e_hi[rows] - e_lo[rows]).sum(axis=1)
+        e_lo[rows], e_hi[rows] = new_lo, new_hi
+        gain = before - (new_hi - new_lo).sum(axis=1)
+        rows = rows[gain > CONTRACTION_GAIN * before]  # NaN gains stop too
+        if rows.size == 0:
             break
-    e_lo = np.where(ok[:, None], e_lo, d_lo)
-    e_hi = np.where(ok[:, None], e_hi, d_hi)
+    # NaN (an overflowed f) contracts nothing: fall back to the domain, which always holds
+    e_lo = np.where(np.isnan(e_lo), d_lo, e_lo)
+    e_hi = np.where(np.isnan(e_hi), d_hi, e_hi)
     out_lo, out_hi = v_lo.copy(), v_hi.copy()
-    out_lo[:, :n_s] = np.maximum(e_lo, d_lo)
-    out_hi[:, :n_s] = np.minimum(e_hi, d_hi)
+    out_lo[:, :n_s], out_hi[:, :n_s] = e_lo, e_hi
     return out_lo, out_hi
 
 
