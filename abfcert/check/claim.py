@@ -20,17 +20,30 @@ def claim_sentence(
     sampled: bool,
     certified: int,
     cross_checked: bool | None,
+    dt: float | None = None,
+    precision: str | None = None,
 ) -> tuple[str, str, list[str], list[str]]:
     """(text, symbols, assumptions, estimated) — nothing in a report may claim more."""
     w_text = "".join(f" and every {n} ∈ [{a:g}, {b:g}]" for n, a, b in disturbances)
     h_text = " and every hidden state in H" if hidden else ""
     cond_sym = "L_f B(x) > τ" if condition == "boundary" else f"L_f B(x) + {gamma:g}·B(x) > τ"
     verb = "is estimated (sampled mode, not proved) to hold" if sampled else "holds"
+    if loop == "continuous":
+        loop_text = "continuous-time feedback loop"
+    else:
+        loop_text = (
+            f"sample-and-hold loop (the control computed from the state at the start of each "
+            f"period of Δt = {dt:g} s and held over it, for every such held control)"
+        )
+    exec_text = {
+        "float32": ", the controller network as it executes in IEEE float32 (its rounding "
+        "enclosed a priori)",
+        "float64": ", the controller network evaluated exactly",
+    }.get(precision or "", "")
     text = (
         f"For every x in the {certified:,} certified boundary cells with B(x) = 0"
-        f"{w_text}{h_text}, {cond_sym} with τ = {tau:g}; this {verb} for the "
-        f"{'continuous-time feedback loop' if loop == 'continuous' else 'sample-and-hold loop'}"
-        " with the controls saturated to the actuator box."
+        f"{w_text}{h_text}, {cond_sym} with τ = {tau:g}; this {verb} for the {loop_text}"
+        f" with the controls saturated to the actuator box{exec_text}."
     )
     symbols = f"∀x ∈ C ∩ {{B = 0}}, ∀w ∈ W{', ∀h ∈ H' if hidden else ''}: {cond_sym}, τ = {tau!r}"
     assumptions = []

@@ -259,6 +259,8 @@ def claim(o: Outcome, hidden_proved: bool | None, certified: int, cross: cm.Cros
         sampled=s.mode == "sampled",
         certified=certified,
         cross_checked=cross.passed if cross.performed else None,
+        dt=cand.loop.dt,
+        precision=getattr(cand.controller, "precision", None),
     )
     return cm.Claim(
         text=text,

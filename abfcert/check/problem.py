@@ -22,6 +22,7 @@ from abfcert.interval.compiler import Program
 from abfcert.interval.core import Interval, div, sub
 from abfcert.interval.crown import CrownModel
 from abfcert.interval.crown import output_bounds as crown_output_bounds
+from abfcert.interval.float32 import Float32Network, output_error, squash_error
 from abfcert.interval.mlp import (
     Network,
     build_network,
@@ -29,7 +30,7 @@ from abfcert.interval.mlp import (
     value_and_jacobian_bounds,
     value_bounds,
 )
-from abfcert.interval.rounding import F64
+from abfcert.interval.rounding import F64, down, up
 from abfcert.interval.taylor import TaylorModel, value_and_gradient_bounds, value_bounds_mean_value
 from abfcert.schema.candidate import (
     AnalyticController,
@@ -95,13 +96,20 @@ class MLPPolicy:
     low: F64 | None
     high: F64 | None
     order: tuple[int, ...]  # network output j drives control order[j]
+    float32: Float32Network | None = None  # executes in binary32: its rounding is enclosed
 
     def bounds(self, var_lo: F64, var_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+        """The controls over the variable boxes: the exact network's output bounds, widened
+        by the a priori float32 evaluation error when the controller runs in float32."""
         lo, hi = self.normaliser.boxes(var_lo, var_hi)
         if tight and self.crown is not None:
             y_lo, y_hi = crown_output_bounds(self.crown, lo, hi)
         else:
             y_lo, y_hi = value_bounds(self.net, lo, hi)
+        e_y = None
+        if self.float32 is not None:
+            e_y = output_error(self.float32, lo, hi)
+            y_lo, y_hi = down(y_lo - e_y), up(y_hi + e_y)
         y = Interval(y_lo, y_hi)
         if self.squash == "tanh":
             assert self.low is not None and self.high is not None
@@ -109,6 +117,9 @@ class MLPPolicy:
             half = Interval.of(0.5 * (self.high - self.low))  # exact: low, high floats
             half = Interval(np.nextafter(half.lo, -np.inf), np.nextafter(half.hi, np.inf))
             y = Interval.of(self.low) + (t + 1.0) * half
+            if e_y is not None:  # the squash's own float32 operations (ỹ's error is in y)
+                e_u = squash_error(np.zeros_like(e_y), self.low, self.high)
+                y = Interval(down(y.lo - e_u), up(y.hi + e_u))
         return _reorder(y, self.order)
 
     def points(self, var: F64) -> F64:
@@ -322,6 +333,7 @@ def _policy(c: Candidate, variables: tuple[str, ...]) -> MLPPolicy | AnalyticPol
             None if ctrl.output.low is None else np.array(ctrl.output.low),
             None if ctrl.output.high is None else np.array(ctrl.output.high),
             tuple(controls.index(u) for u in ctrl.controls),
+            Float32Network.build(net) if ctrl.precision == "float32" else None,
         )
     assert isinstance(ctrl, AnalyticController)
     names_g = [*variables, *ctrl.parameters]
@@ -341,6 +353,20 @@ def _policy(c: Candidate, variables: tuple[str, ...]) -> MLPPolicy | AnalyticPol
             contexts=[f"controller.laws.{u}" for u in controls],
         )
     )
+
+
+def _float32_safe(policy: MLPPolicy, var_lo: F64, var_hi: F64) -> None:
+    """A float32 controller must not overflow binary32 anywhere in the domain × H × W × signals
+    (a NaN or infinite action is not a control the certificate could cover)."""
+    if policy.float32 is None:
+        return
+    lo, hi = policy.normaliser.boxes(var_lo[None, :], var_hi[None, :])
+    if not np.isfinite(output_error(policy.float32, lo, hi)).all():
+        raise InputError(
+            "the float32 controller may overflow binary32 over the domain (inputs or "
+            "pre-activations near 2^126); it cannot be certified as executed",
+            field="controller.precision",
+        )
 
 
 def _barrier(c: Candidate) -> BarrierModel:
@@ -365,6 +391,8 @@ def compile_candidate(c: Candidate) -> Problem:
     f = _plant(c)
     var_lo, var_hi = _variable_box(c, index)
     policy = _policy(c, variables)
+    if isinstance(policy, MLPPolicy):
+        _float32_safe(policy, var_lo, var_hi)
     barrier = _barrier(c)
     if len(c.grid.cells) != len(dims):  # pragma: no cover - schema checks it
         raise InputError("grid.cells needs one entry per domain dimension", field="grid.cells")

@@ -9,6 +9,7 @@ are never trusted; they are only compared with what the checker derives.
 from __future__ import annotations
 
 import math
+import struct
 from typing import Annotated, Final, Literal
 
 from pydantic import Field, field_validator, model_validator
@@ -117,6 +118,19 @@ class Layer(Strict):
         return len(self.weights)
 
 
+_FLOAT32_MAX = 3.4028234663852886e38
+
+
+def _binary32(rows: list[list[float]]) -> bool:
+    for row in rows:
+        for v in row:
+            if not (math.isfinite(v) and abs(v) <= _FLOAT32_MAX):
+                return False
+            if float(struct.unpack("f", struct.pack("f", v))[0]) != v:
+                return False
+    return True
+
+
 def _check_chain(layers: list[Layer], n_in: int, n_out: int, what: str) -> None:
     if len(layers) > Limits.MAX_LAYERS:
         raise ValueError(f"{what} has {len(layers)} layers (limit {Limits.MAX_LAYERS})")
@@ -163,12 +177,30 @@ class MLPController(Strict):
     layers: list[Layer] = Field(min_length=1, max_length=Limits.MAX_LAYERS)
     output: OutputMap = Field(default_factory=OutputMap)
     controls: list[Name] = Field(min_length=1, max_length=Limits.MAX_DIMS)
+    precision: Literal["float64", "float32"] = Field(
+        default="float64",
+        description="float64: the serialized network evaluated exactly; float32: as it executes "
+        "in IEEE binary32 (the float64 normalised input rounded to float32, every layer, "
+        "activation, the tanh squash and the rescale in float32, any summation order) — the "
+        "checker encloses that rounding a priori; weights, biases, low and high must then be "
+        "binary32 numbers",
+    )
 
     @model_validator(mode="after")
     def _chain(self) -> MLPController:
         _check_chain(self.layers, len(self.inputs), len(self.controls), "controller")
         if self.output.squash == "tanh" and len(self.output.low or []) != len(self.controls):
             raise ValueError("output low/high need one entry per control")
+        if self.precision == "float32":
+            for i, layer in enumerate(self.layers):
+                for what, values in (("weights", layer.weights), ("bias", [layer.bias])):
+                    if not _binary32(values):
+                        raise ValueError(
+                            f"layers[{i}].{what} are not all binary32 numbers "
+                            "(precision float32 runs these exact float32 values)"
+                        )
+            if not _binary32([self.output.low or [], self.output.high or []]):
+                raise ValueError("output low/high are not binary32 numbers (precision float32)")
         return self
 
 
