@@ -76,7 +76,7 @@ def _simulated_periods(dt: float, n: int, seed: int) -> tuple[np.ndarray, np.nda
 
 @pytest.mark.parametrize("fraction", [0.25, 0.9])
 def test_no_simulated_period_leaves_the_enclosure(fraction: float) -> None:
-    ends, paths = run_enclosure(fraction * DT_STAR, shrink=1.0)
+    ends, _ = run_enclosure(fraction * DT_STAR, shrink=1.0)
     assert ends == 0, f"{ends} simulated states outside the held-state enclosure"
 
 

@@ -5,6 +5,8 @@ the bound; mpmath confirms the exact values on a subset; dropping the bound fail
 
 from __future__ import annotations
 
+import itertools
+
 import mpmath
 import numpy as np
 import pytest
@@ -20,7 +22,7 @@ def _net(
 ) -> list[tuple[np.ndarray, np.ndarray, str]]:
     rng = np.random.default_rng(seed)
     layers = []
-    for k, (m, n) in enumerate(zip(widths[:-1], widths[1:], strict=True)):
+    for k, (m, n) in enumerate(itertools.pairwise(widths)):
         w = (rng.normal(0, 1.5 / np.sqrt(m), (n, m))).astype(np.float32).astype(np.float64)
         b = rng.normal(0, 0.3, n).astype(np.float32).astype(np.float64)
         layers.append((w, b, "relu" if k < len(widths) - 2 else "identity"))
