@@ -1,7 +1,9 @@
 """A full `abfcert check` of a paper-size kinematic candidate, interval and sampled mode.
 
 742,500 cells (150 × 150 × 33), barrier 1×256 tanh, controller 2×128 ReLU, κ ∈ [−0.01, 0.01].
-Interval mode with refinement depth 2 (the default); sampled mode without refinement, as in the
+Interval mode with adaptive refinement (the default), beside the old fixed depth 2 (what
+adaptivity costs); the deployed loop (`certificates/kinematic/deployed.candidate.json`:
+sample-and-hold at 0.01 s, float32 policy); sampled mode without refinement, as in the
 paper, with transitions from the built-in equations driver (emit queries → drive → check).
 The candidate is ``certificates/kinematic/candidate.json`` when it exists (the learner's),
 else the seeded synthetic stand-in of ``benchmarks/synthetic.py``. Each run is a subprocess of
@@ -21,6 +23,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "check_kinematic.json"
@@ -51,14 +54,47 @@ def _run(args: list[str]) -> tuple[float, float, subprocess.CompletedProcess[str
     return wall, max(peak, before) / 1024.0, res
 
 
-def _epsilon(cert: Path) -> tuple[float | None, str]:
-    env = json.loads(cert.read_bytes())
+def _predicate(cert: Path) -> dict[str, Any]:
     import base64
 
-    pred = json.loads(base64.b64decode(env["payload"]))["predicate"]
+    env = json.loads(cert.read_bytes())
+    return json.loads(base64.b64decode(env["payload"]))["predicate"]  # type: ignore[no-any-return]
+
+
+def _epsilon(cert: Path) -> tuple[float | None, str]:
+    pred = _predicate(cert)
     return pred["epsilon"][
         "verdict_value"
     ], f"{pred['verdict']['evidence']} {pred['verdict']['klass']}"
+
+
+def adaptivity(cand: Path, tmp: Path, workers: int) -> dict[str, object]:
+    """What adaptive refinement costs on a candidate: the default (adaptive) check beside the
+    old fixed depth 2 — wall time, leaves examined, and whether the decisions are the same."""
+    out: dict[str, object] = {}
+    for name, extra in (("adaptive", []), ("depth_2", ["--depth", "2"])):
+        cert = tmp / f"{name}.json"
+        wall, _, _ = _run(
+            ["check", str(cand), "-o", str(cert), "--workers", str(workers), "--quiet", *extra]
+        )
+        p = _predicate(cert)
+        ref = p.get("refinement") or {}
+        out[name] = {
+            "wall_seconds": round(wall, 2),
+            "cells_stage_seconds": p["timings"]["stages"].get("cells"),
+            "leaves_examined": p["grid"]["leaves_examined"],
+            "open_cells": ref.get("open_cells"),
+            "depth_needed": ref.get("depth_needed"),
+            "budget_exhausted": ref.get("budget_exhausted"),
+            "verdict": p["verdict"].get("summary") or p["verdict"]["klass"],
+            "decisions_sha256": p["digests"]["decisions_sha256"],
+            "bounds_sha256": p["digests"]["bounds_sha256"],
+        }
+    a, b = out["adaptive"], out["depth_2"]
+    assert isinstance(a, dict) and isinstance(b, dict)
+    out["same_decisions"] = a["decisions_sha256"] == b["decisions_sha256"]
+    out["same_bounds"] = a["bounds_sha256"] == b["bounds_sha256"]
+    return out
 
 
 def main() -> None:
@@ -66,6 +102,8 @@ def main() -> None:
     ap.add_argument("--cells", type=int, nargs=3, default=[150, 150, 33])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--skip-sampled", action="store_true")
+    ap.add_argument("--skip-adaptivity", action="store_true")
+    ap.add_argument("--skip-zoh", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
@@ -76,6 +114,7 @@ def main() -> None:
             ["check", str(cand), "-o", str(cert), "--workers", str(args.workers), "--quiet"]
         )
         eps_i, verdict_i = _epsilon(cert)
+        pred_i = _predicate(cert)
         res: dict[str, object] = {
             "candidate": source,
             "cells": n,
@@ -85,7 +124,46 @@ def main() -> None:
             "cells_per_second": round(n / wall),
             "epsilon_interval": eps_i,
             "verdict_interval": verdict_i,
+            "decisions_sha256": pred_i["digests"]["decisions_sha256"],
+            "leaves_examined": pred_i["grid"]["leaves_examined"],
+            "refinement": pred_i.get("refinement"),
         }
+        deployed = ROOT / "certificates" / "kinematic" / "deployed.candidate.json"
+        if not args.skip_zoh and deployed.is_file() and source.startswith("certificates/"):
+            zcert = tmp / "deployed.json"
+            w_z, rss_z, _ = _run(
+                [
+                    "check",
+                    str(deployed),
+                    "-o",
+                    str(zcert),
+                    "--workers",
+                    str(args.workers),
+                    "--quiet",
+                ]
+            )
+            pz = _predicate(zcert)
+            res.update(
+                {
+                    "epsilon_zoh": pz["epsilon"]["verdict_value"],
+                    "epsilon_zoh_per_class": {
+                        k["dim"]: k["epsilon"] for k in pz["epsilon"]["per_class"]
+                    },
+                    "verdict_zoh": pz["verdict"].get("summary"),
+                    "seconds_zoh": round(w_z, 2),
+                    "zoh_over_continuous": round(w_z / wall, 2),
+                    "zoh_peak_rss_mb": round(rss_z, 1),
+                    "zoh_loop": "sample-and-hold 0.01 s, float32 controller",
+                    "zoh_refinement": pz.get("refinement"),
+                }
+            )
+        if not args.skip_adaptivity:
+            res["adaptivity"] = {
+                "kinematic": adaptivity(cand, tmp, args.workers),
+                "example": adaptivity(
+                    ROOT / "certificates" / "example" / "candidate.json", tmp, args.workers
+                ),
+            }
         if not args.skip_sampled:
             c = json.loads(cand.read_bytes())
             c["mode"] = {
