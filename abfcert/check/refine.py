@@ -79,8 +79,31 @@ class Refinement:
 
 
 FUTILE_LEVELS = 2
-"""A cell stops refining once this many successive levels left every one of its pending leaves
-with a non-finite Lie bound (overflow: halving the leaves does not bring it back)."""
+"""A cell stops refining once this many successive levels looked futile (:func:`_stalled`)."""
+
+EXTRAPOLATE_FROM = 3
+"""The level from which a cell's convergence is extrapolated."""
+
+
+def _stalled(
+    futile: np.ndarray, worst: F64, prev: F64, level: int, tau: float, extrapolate: bool
+) -> np.ndarray:
+    """Count, per cell with pending leaves, successive futile levels: every pending leaf's Lie
+    bound overflowed (halving does not bring it back), or — from EXTRAPOLATE_FROM on, for the
+    boundary condition — the worst bound is below τ and would stay below it after gaining as
+    much again as at the last level (interval bounds converge linearly in the leaf width, which
+    halves each level, so what they can still gain is about their last gain; two such levels
+    in a row are asked for). Stopping only ends the
+    attempt to prove a cell; it never decides one."""
+    pending = np.isfinite(worst) | (worst == -np.inf)
+    bad = pending & (worst == -np.inf)
+    if extrapolate and level >= EXTRAPOLATE_FROM:
+        with np.errstate(invalid="ignore"):
+            gain = worst - prev
+            slow = np.isfinite(worst) & np.isfinite(prev) & (worst + gain < tau)
+        bad |= pending & slow & (worst < tau)
+    return np.where(bad, futile + 1, 0).astype(np.int8)
+
 
 SEARCH_EVERY = 2
 """Levels between two calls of the ``decide`` hook (a violation search) during refinement; the
@@ -122,6 +145,7 @@ def refine(
     active = Leaves(rows, lo[rows], hi[rows], lb.lie_lo[rows], lb.g_lo[rows], lb.g_hi[rows])
     frozen = active.take(np.empty(0, dtype=np.int64))
     futile = np.zeros(n, dtype=np.int8)
+    prev_worst = np.where(ok0, np.inf, lb.lie_lo)
     levels = 0 if s.near_boundary_only else s.depth
     for level in range(1, levels + 1):
         done_levels = level - 1
@@ -160,9 +184,10 @@ def refine(
         )
         np.minimum.at(lie_worst, parent, clb.lie_lo)
         active = Leaves.of(parent, ch_lo, ch_hi, clb).take(np.nonzero(~good)[0])
-        finite = np.bincount(active.owner, np.isfinite(active.lie), minlength=n) > 0
-        pending = np.bincount(active.owner, minlength=n) > 0
-        futile = np.where(pending & ~finite, futile + 1, 0).astype(np.int8)
+        worst = np.full(n, np.inf)
+        np.minimum.at(worst, active.owner, np.where(np.isnan(active.lie), -np.inf, active.lie))
+        futile = _stalled(futile, worst, prev_worst, level, s.tau, p.gamma is None)
+        prev_worst = worst
         stop = (futile >= FUTILE_LEVELS)[active.owner]
         exhausted |= futile >= FUTILE_LEVELS
         frozen = Leaves.concat(frozen, active.take(np.nonzero(stop)[0]))
