@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 
@@ -14,11 +15,17 @@ from abfcert.check.run import CheckResult, check_candidate
 from abfcert.check.settings import (
     DEFAULT_DEPTH,
     DEFAULT_EPSILON_MAX,
+    DEFAULT_MAX_LEAVES_PER_CELL,
+    DEFAULT_MAX_LEAVES_TOTAL,
     DEFAULT_TAU,
     Settings,
     default_workers,
 )
 from abfcert.check.verify import VerifyReport, verify_certificate
+from abfcert.progress import progress_bar
+
+if TYPE_CHECKING:
+    from abfcert.report.render import ReportInfo
 from abfcert.schema import read_bytes
 
 
@@ -32,6 +39,8 @@ def build_settings(
     tau: float | None = None,
     chunk_size: int = 0,
     near_boundary_only: bool = False,
+    max_leaves_per_cell: int | None = None,
+    max_leaves_total: int | None = None,
 ) -> Settings:
     return Settings(
         mode=mode or "interval",  # type: ignore[arg-type]
@@ -43,6 +52,10 @@ def build_settings(
         chunk_size=chunk_size,
         workers=default_workers() if workers is None else workers,
         near_boundary_only=near_boundary_only,
+        max_leaves_per_cell=(
+            DEFAULT_MAX_LEAVES_PER_CELL if max_leaves_per_cell is None else max_leaves_per_cell
+        ),
+        max_leaves_total=DEFAULT_MAX_LEAVES_TOTAL if max_leaves_total is None else max_leaves_total,
     )
 
 
@@ -67,30 +80,8 @@ def check_bytes(
         return check_sampled(data, read_bytes(transitions, what="transitions"), settings)
     if not show_progress:
         return check_candidate(data, settings)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[rate]}"),
-        TimeElapsedColumn(),
-        console=console or Console(stderr=True),
-        transient=True,
-    ) as bar:
-        task = bar.add_task("checking cells", total=None, rate="")
-        import time
-
-        t0 = time.perf_counter()
-
-        def progress(done: int, total: int) -> None:
-            dt = max(time.perf_counter() - t0, 1e-9)
-            bar.update(task, completed=done, total=total, rate=f"{done / dt:,.0f} cells/s")
-
-        def stage(name: str) -> None:
-            bar.update(task, description=name)
-
-        return check_candidate(data, settings, progress=progress, stage=stage)
+    with progress_bar(console or Console(stderr=True)) as cb:
+        return check_candidate(data, settings, progress=cb.cells, stage=cb.stage)
 
 
 def sign_and_write(statement: dict[str, object], private_key: object, path: Path) -> bytes:
@@ -109,12 +100,14 @@ def write_report(
     *,
     trusted_keys: list[object] | None = None,
     monitor: object | None = None,
-) -> None:
+) -> ReportInfo:
     """Render the HTML safety report of a signed certificate (atomically); ``monitor`` (a
     :class:`abfcert.report.MonitorView`) adds the monitor section."""
     from abfcert.report import report_from_envelope
 
-    report_from_envelope(envelope, candidate, path, trusted_keys=trusted_keys, monitor=monitor)  # type: ignore[arg-type]
+    return report_from_envelope(
+        envelope, candidate, path, trusted_keys=trusted_keys, monitor=monitor
+    )  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)

@@ -44,9 +44,9 @@ OUT = ROOT / "benchmarks" / "results" / "monitor.json"
 KIN = ROOT / "certificates" / "kinematic"
 sys.path.insert(0, str(ROOT))
 
-from abfcert.check.cells import UNDECIDED, VIOLATION  # noqa: E402
+from abfcert.check.decisions import decode_decisions  # noqa: E402
 from abfcert.check.problem import Problem, compile_candidate  # noqa: E402
-from abfcert.check.run import decode_decisions  # noqa: E402
+from abfcert.check.status import UNDECIDED, VIOLATION  # noqa: E402
 from abfcert.monitor import Monitor  # noqa: E402
 from abfcert.monitor.simulate import Disturbance, descent_rule, random_rule, simulate  # noqa: E402
 from abfcert.schema import load_candidate  # noqa: E402

@@ -17,6 +17,7 @@ CHECKER_SIDE = (
     "attest",
     "report",
     "drivers",
+    "exchange",
     "monitor",
 )
 FORBIDDEN = (

@@ -8,18 +8,21 @@ that table; f reads the states, the controls and the disturbances.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
 import sympy
 
-from abfcert.errors import InputError
+from abfcert.errors import IllDefinedModelError, InputError
 from abfcert.interval import elementary as iv
+from abfcert.interval.batching import map_fixed_batches
 from abfcert.interval.compiler import Program
 from abfcert.interval.core import Interval, div, sub
 from abfcert.interval.crown import CrownModel
 from abfcert.interval.crown import output_bounds as crown_output_bounds
+from abfcert.interval.float32 import Float32Network, output_error, squash_error
 from abfcert.interval.mlp import (
     Network,
     build_network,
@@ -27,7 +30,7 @@ from abfcert.interval.mlp import (
     value_and_jacobian_bounds,
     value_bounds,
 )
-from abfcert.interval.rounding import F64
+from abfcert.interval.rounding import F64, down, up
 from abfcert.interval.taylor import TaylorModel, value_and_gradient_bounds, value_bounds_mean_value
 from abfcert.schema.candidate import (
     AnalyticController,
@@ -36,7 +39,11 @@ from abfcert.schema.candidate import (
     Layer,
     MLPController,
 )
-from abfcert.systems.parser import parse_expression, symbol
+from abfcert.systems.language import symbol
+from abfcert.systems.parser import parse_expression
+
+SEARCH_ROWS = 64
+"""Rows per batch of the searches' float evaluations (small: searches evaluate few points)."""
 
 
 def _network(layers: list[Layer]) -> Network:
@@ -89,13 +96,20 @@ class MLPPolicy:
     low: F64 | None
     high: F64 | None
     order: tuple[int, ...]  # network output j drives control order[j]
+    float32: Float32Network | None = None  # executes in binary32: its rounding is enclosed
 
     def bounds(self, var_lo: F64, var_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+        """The controls over the variable boxes: the exact network's output bounds, widened
+        by the a priori float32 evaluation error when the controller runs in float32."""
         lo, hi = self.normaliser.boxes(var_lo, var_hi)
         if tight and self.crown is not None:
             y_lo, y_hi = crown_output_bounds(self.crown, lo, hi)
         else:
             y_lo, y_hi = value_bounds(self.net, lo, hi)
+        e_y = None
+        if self.float32 is not None:
+            e_y = output_error(self.float32, lo, hi)
+            y_lo, y_hi = down(y_lo - e_y), up(y_hi + e_y)
         y = Interval(y_lo, y_hi)
         if self.squash == "tanh":
             assert self.low is not None and self.high is not None
@@ -103,16 +117,28 @@ class MLPPolicy:
             half = Interval.of(0.5 * (self.high - self.low))  # exact: low, high floats
             half = Interval(np.nextafter(half.lo, -np.inf), np.nextafter(half.hi, np.inf))
             y = Interval.of(self.low) + (t + 1.0) * half
+            if e_y is not None:  # the squash's own float32 operations (ỹ's error is in y)
+                e_u = squash_error(np.zeros_like(e_y), self.low, self.high)
+                y = Interval(down(y.lo - e_u), up(y.hi + e_u))
         return _reorder(y, self.order)
 
     def points(self, var: F64) -> F64:
-        y = forward_point(self.net, self.normaliser.points(var))
+        """Plain float controls at points (searches only), on fixed row batches."""
+        y = _rows(lambda v: forward_point(self.net, self.normaliser.points(v)), var)
         if self.squash == "tanh":
             assert self.low is not None and self.high is not None
             y = self.low + (np.tanh(y) + 1.0) * (0.5 * (self.high - self.low))
         out = np.empty_like(y)
         out[:, list(self.order)] = y
         return out
+
+
+def _rows(fn: Callable[[F64], F64], x: F64) -> F64:
+    """``fn`` on fixed row batches: BLAS may round a row by how many rows a product has, and a
+    search's float points must not depend on the cells searched with it."""
+    if x.shape[0] == 0:
+        return fn(x)
+    return map_fixed_batches(lambda a: (fn(a),), [x], rows=SEARCH_ROWS)[0]
 
 
 def _reorder(y: Interval, order: tuple[int, ...]) -> tuple[F64, F64]:
@@ -176,12 +202,18 @@ class BarrierModel:
         return v_lo, v_hi, g.lo, g.hi
 
     def points(self, x: F64) -> F64:
-        return forward_point(self.net, self.normaliser.points(x))[:, 0]
+        """Plain float B at points (searches only), on fixed row batches."""
+        return _rows(lambda v: forward_point(self.net, self.normaliser.points(v))[:, 0], x)
 
     def gradient_points(self, x: F64) -> F64:
+        """Plain float ∇B at points (searches only), on fixed row batches."""
         from abfcert.interval.mlp import gradient_point
 
-        return gradient_point(self.net, self.normaliser.points(x))[:, 0, :] / self.normaliser.scale
+        def grad(v: F64) -> F64:
+            g = gradient_point(self.net, self.normaliser.points(v))[:, 0, :]
+            return g / self.normaliser.scale
+
+        return _rows(grad, x)
 
 
 def _params(values: dict[str, float]) -> dict[sympy.Symbol, sympy.Rational]:
@@ -220,46 +252,80 @@ class Problem:
         return len(self.dims)
 
 
-def compile_candidate(c: Candidate) -> Problem:
-    """Compile a structurally valid candidate; expression errors name their field."""
-    sysm = c.system
-    states = tuple(sysm.states)
-    controls = [u.name for u in sysm.controls]
-    disturbances = [w.name for w in sysm.disturbances]
-    signals = [s.name for s in c.signals]
-    variables = (*states, *disturbances, *signals)
-    index = {v: i for i, v in enumerate(variables)}
-    dims = tuple(c.domain.dims)
-    hidden = tuple(c.hidden_states)
-
-    names_f = [*states, *controls, *disturbances, *sysm.parameters]
-    params = _params(sysm.parameters)
-    exprs = []
-    for s in states:
-        e = parse_expression(sysm.equations[s], names_f, field=f"system.equations.{s}")
-        exprs.append(e.subs(params))
-    inputs = [symbol(n) for n in (*states, *controls, *disturbances)]
-    f = Program(exprs, inputs, contexts=[f"system.equations.{s}" for s in states])
-
-    var_lo = np.empty(len(variables))
-    var_hi = np.empty(len(variables))
-    for d, a, b in zip(c.domain.dims, c.domain.lo, c.domain.hi, strict=True):
-        var_lo[index[d]], var_hi[index[d]] = a, b
+def _variable_box(c: Candidate, index: dict[str, int]) -> tuple[F64, F64]:
+    """The default box of every variable: domain, hidden box, disturbance and signal
+    intervals."""
+    var_lo = np.empty(len(index))
+    var_hi = np.empty(len(index))
+    boxes = [(c.domain.dims, c.domain.lo, c.domain.hi)]
     if c.hidden is not None:
-        for d, a, b in zip(c.hidden.dims, c.hidden.lo, c.hidden.hi, strict=True):
+        boxes.append((c.hidden.dims, c.hidden.lo, c.hidden.hi))
+    boxes.append(
+        (
+            [w.name for w in [*c.system.disturbances, *c.signals]],
+            [w.lo for w in [*c.system.disturbances, *c.signals]],
+            [w.hi for w in [*c.system.disturbances, *c.signals]],
+        )
+    )
+    for dims, lo, hi in boxes:
+        for d, a, b in zip(dims, lo, hi, strict=True):
             var_lo[index[d]], var_hi[index[d]] = a, b
-    for w in [*sysm.disturbances, *c.signals]:
-        var_lo[index[w.name]], var_hi[index[w.name]] = w.lo, w.hi
+    return var_lo, var_hi
 
+
+def _substitute(
+    expr: sympy.Expr, values: dict[str, float], *, where: str, field: str
+) -> sympy.Expr:
+    """``expr`` with the parameters' exact values; a value that makes it undefined (a division
+    by zero, say) is refused naming the parameter."""
+    out = expr.subs(_params(values))
+    if not out.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+        return out
+    for name, v in values.items():
+        alone = expr.subs(symbol(name), sympy.Rational(Fraction(v)))
+        if alone.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+            raise IllDefinedModelError(
+                f"{name} = {v!r} makes {where} undefined (a division by zero or a pole)",
+                field=f"{field}.{name}",
+            )
+    raise IllDefinedModelError(
+        f"the parameters together make {where} undefined (a division by zero or a pole)",
+        field=field,
+    )
+
+
+def _plant(c: Candidate) -> Program:
+    """f over (states, controls, disturbances), the parameters substituted exactly."""
+    sysm = c.system
+    states = list(sysm.states)
+    inputs = [*states, *(u.name for u in sysm.controls), *(w.name for w in sysm.disturbances)]
+    exprs = [
+        _substitute(
+            parse_expression(
+                sysm.equations[s], [*inputs, *sysm.parameters], field=f"system.equations.{s}"
+            ),
+            sysm.parameters,
+            where=f"system.equations.{s}",
+            field="system.parameters",
+        )
+        for s in states
+    ]
+    return Program(
+        exprs, [symbol(n) for n in inputs], contexts=[f"system.equations.{s}" for s in states]
+    )
+
+
+def _policy(c: Candidate, variables: tuple[str, ...]) -> MLPPolicy | AnalyticPolicy:
+    index = {v: i for i, v in enumerate(variables)}
+    controls = [u.name for u in c.system.controls]
     ctrl = c.controller
-    policy: MLPPolicy | AnalyticPolicy
     if isinstance(ctrl, MLPController):
         net = _network(ctrl.layers)
         try:
             crown = CrownModel.build(net)
         except ValueError:
             crown = None
-        policy = MLPPolicy(
+        return MLPPolicy(
             InputNormaliser.build(ctrl.inputs, index),
             net,
             crown,
@@ -267,32 +333,67 @@ def compile_candidate(c: Candidate) -> Problem:
             None if ctrl.output.low is None else np.array(ctrl.output.low),
             None if ctrl.output.high is None else np.array(ctrl.output.high),
             tuple(controls.index(u) for u in ctrl.controls),
+            Float32Network.build(net) if ctrl.precision == "float32" else None,
         )
-    else:
-        assert isinstance(ctrl, AnalyticController)
-        names_g = [*variables, *ctrl.parameters]
-        gp = _params(ctrl.parameters)
-        laws = [
-            parse_expression(ctrl.laws[u], names_g, field=f"controller.laws.{u}").subs(gp)
-            for u in controls
-        ]
-        policy = AnalyticPolicy(
-            Program(
-                laws,
-                [symbol(v) for v in variables],
-                contexts=[f"controller.laws.{u}" for u in controls],
-            )
+    assert isinstance(ctrl, AnalyticController)
+    names_g = [*variables, *ctrl.parameters]
+    laws = [
+        _substitute(
+            parse_expression(ctrl.laws[u], names_g, field=f"controller.laws.{u}"),
+            ctrl.parameters,
+            where=f"controller.laws.{u}",
+            field="controller.parameters",
+        )
+        for u in controls
+    ]
+    return AnalyticPolicy(
+        Program(
+            laws,
+            [symbol(v) for v in variables],
+            contexts=[f"controller.laws.{u}" for u in controls],
+        )
+    )
+
+
+def _float32_safe(policy: MLPPolicy, var_lo: F64, var_hi: F64) -> None:
+    """A float32 controller must not overflow binary32 anywhere in the domain × H × W × signals
+    (a NaN or infinite action is not a control the certificate could cover)."""
+    if policy.float32 is None:
+        return
+    lo, hi = policy.normaliser.boxes(var_lo[None, :], var_hi[None, :])
+    if not np.isfinite(output_error(policy.float32, lo, hi)).all():
+        raise InputError(
+            "the float32 controller may overflow binary32 over the domain (inputs or "
+            "pre-activations near 2^126); it cannot be certified as executed",
+            field="controller.precision",
         )
 
+
+def _barrier(c: Candidate) -> BarrierModel:
     bnet = _network(c.barrier.layers)
     try:
         taylor = TaylorModel.build(bnet)
     except ValueError:
         taylor = None
-    barrier = BarrierModel(
-        InputNormaliser.build(c.barrier.inputs, {d: i for i, d in enumerate(dims)}), bnet, taylor
-    )
+    dims = {d: i for i, d in enumerate(c.domain.dims)}
+    return BarrierModel(InputNormaliser.build(c.barrier.inputs, dims), bnet, taylor)
 
+
+def compile_candidate(c: Candidate) -> Problem:
+    """Compile a structurally valid candidate; expression errors name their field."""
+    sysm = c.system
+    states = tuple(sysm.states)
+    disturbances = [w.name for w in sysm.disturbances]
+    variables = (*states, *disturbances, *(s.name for s in c.signals))
+    index = {v: i for i, v in enumerate(variables)}
+    dims = tuple(c.domain.dims)
+    hidden = tuple(c.hidden_states)
+    f = _plant(c)
+    var_lo, var_hi = _variable_box(c, index)
+    policy = _policy(c, variables)
+    if isinstance(policy, MLPPolicy):
+        _float32_safe(policy, var_lo, var_hi)
+    barrier = _barrier(c)
     if len(c.grid.cells) != len(dims):  # pragma: no cover - schema checks it
         raise InputError("grid.cells needs one entry per domain dimension", field="grid.cells")
     return Problem(

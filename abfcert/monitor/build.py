@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from abfcert.check.cells import CERTIFIED, INSIDE
 from abfcert.check.grid import Grid, split, split_mask
 from abfcert.check.problem import compile_candidate
+from abfcert.check.status import CERTIFIED, INSIDE
 from abfcert.interval.rounding import F64
 from abfcert.monitor.controls import CellControls, concat_controls
 from abfcert.monitor.factors import auto_factors

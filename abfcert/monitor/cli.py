@@ -164,9 +164,14 @@ def build(
     )
     private, key_desc = _signing_key(key)
     trusted = _trusted(pubkey, private)
-    path = Path(output) if output else Path(certificate).with_suffix(".monitor.json")
-    if not path.parent.is_dir():
-        raise InputError(f"cannot write {path}: no directory {path.parent}")
+    from abfcert.cli.paths import output_path
+
+    path = output_path(
+        output or Path(certificate).with_suffix(".monitor.json"),
+        what="monitor",
+        option="--output",
+        inputs=[certificate, candidate],
+    )
     if quiet:
         result = make_monitor(cert, cand, settings, trusted_keys=trusted)
     else:
@@ -241,9 +246,15 @@ def run(
     import numpy as np
 
     from abfcert import attest
+    from abfcert.cli.paths import output_path
     from abfcert.monitor.alerts import alerts
     from abfcert.monitor.trace import read_trace
 
+    target = None
+    if json_path and json_path != "-":
+        target = output_path(
+            json_path, what="alerts", option="--json", inputs=[monitor_file, trace]
+        )
     m = _open(monitor_file, pubkey, horizon)
     tr = read_trace(trace, m.dims)
     times = tr.times if tr.timed else np.arange(tr.states.shape[0]) * m.dt
@@ -254,9 +265,9 @@ def run(
         click.echo(json.dumps(doc, indent=1, ensure_ascii=False))
     else:
         _table(m, rep, tr.timed)
-        if json_path:
+        if target is not None:
             attest.write_atomic(
-                Path(json_path), (json.dumps(doc, indent=1, ensure_ascii=False) + "\n").encode()
+                target, (json.dumps(doc, indent=1, ensure_ascii=False) + "\n").encode()
             )
     sys.exit(1 if rep.alerts else 0)
 

@@ -9,8 +9,8 @@ with its cell's bound:
 
 * ReLU networks with CROWN: CROWN's *linear* bounds of the network's last pre-activation,
   which hold over all of X, minimised and maximised over Y
-  (:func:`abfcert.interval.crown.linear_bounds_over`), then the output activation, the
-  squash and the saturation — no second CROWN pass;
+  (:func:`abfcert.interval.crown.linear_bounds_over`), then the output activation, a float32
+  controller's evaluation error over Y, the squash and the saturation — no second CROWN pass;
 * analytic laws: the law bounded over Y itself (cheap);
 * anything else: the cell's bound.
 """
@@ -27,7 +27,8 @@ from abfcert.interval import elementary as iv
 from abfcert.interval.batching import map_fixed_batches
 from abfcert.interval.core import Interval
 from abfcert.interval.crown import LinearBounds, linear_bounds_over, output_linear_bounds
-from abfcert.interval.rounding import F64
+from abfcert.interval.float32 import output_error, squash_error
+from abfcert.interval.rounding import F64, down, up
 
 
 @dataclass(frozen=True)
@@ -66,15 +67,26 @@ def _saturate(p: Problem, lo: F64, hi: F64) -> tuple[F64, F64]:
     return lo, hi
 
 
-def _finish(pol: MLPPolicy, z: Interval) -> tuple[F64, F64]:
-    """Network pre-activation bounds → controls, as :meth:`MLPPolicy.bounds` finishes them."""
+def _finish(pol: MLPPolicy, z: Interval, n_lo: F64, n_hi: F64) -> tuple[F64, F64]:
+    """The network's last pre-activation bounds ``z`` over the normalised input boxes
+    ``[n_lo, n_hi]`` → control bounds, exactly as :meth:`MLPPolicy.bounds` finishes CROWN's
+    output bounds (the output activation; for a float32 controller the a priori float32
+    error of the network and of the squash; the squash and rescale). A test holds the two
+    equal on whole cells, so a change there cannot go unnoticed here."""
     y = pol.net.layers[-1].activation.value(z)
+    e_y = None
+    if pol.float32 is not None:
+        e_y = output_error(pol.float32, n_lo, n_hi)
+        y = Interval(down(y.lo - e_y), up(y.hi + e_y))
     if pol.squash == "tanh":
         assert pol.low is not None and pol.high is not None
         t = iv.tanh(y)
         half = Interval.of(0.5 * (pol.high - pol.low))  # exact: low, high floats
         half = Interval(np.nextafter(half.lo, -np.inf), np.nextafter(half.hi, np.inf))
         y = Interval.of(pol.low) + (t + 1.0) * half
+        if e_y is not None:  # the squash's own float32 operations
+            e_u = squash_error(np.zeros_like(e_y), pol.low, pol.high)
+            y = Interval(down(y.lo - e_u), up(y.hi + e_u))
     lo, hi = np.empty_like(y.lo), np.empty_like(y.hi)
     lo[:, list(pol.order)], hi[:, list(pol.order)] = y.lo, y.hi
     return lo, hi
@@ -100,13 +112,13 @@ def cell_controls(p: Problem, lo: F64, hi: F64) -> CellControls:
     def forms(a: F64, b: F64) -> tuple[F64, ...]:
         n_lo, n_hi = pol.normaliser.boxes(*variable_boxes(p, a, b))
         f = output_linear_bounds(crown, n_lo, n_hi)
-        return f.lower, f.lower_const, f.upper, f.upper_const, f.z_lo, f.z_hi
+        # z_lo, z_hi are CROWN's bounds over the cell (∩ IBP): the controls exactly as
+        # control_bounds derives them
+        u_lo, u_hi = _saturate(p, *_finish(pol, Interval(f.z_lo, f.z_hi), n_lo, n_hi))
+        return u_lo, u_hi, f.lower, f.lower_const, f.upper, f.upper_const, f.z_lo, f.z_hi
 
-    f = LinearBounds(*map_fixed_batches(forms, [lo, hi]))
-    # z_lo, z_hi are CROWN's bounds over the cell (∩ IBP): the controls exactly as
-    # control_bounds derives them (output activation, squash, saturation)
-    u_lo, u_hi = _saturate(p, *_finish(pol, Interval(f.z_lo, f.z_hi)))
-    return CellControls(u_lo, u_hi, f)
+    u_lo, u_hi, *rest = map_fixed_batches(forms, [lo, hi])
+    return CellControls(u_lo, u_hi, LinearBounds(*rest))
 
 
 def sub_controls(p: Problem, cell: CellControls, lo: F64, hi: F64) -> tuple[F64, F64]:
@@ -119,7 +131,7 @@ def sub_controls(p: Problem, cell: CellControls, lo: F64, hi: F64) -> tuple[F64,
     if cell.forms is not None and pol is not None:
         n_lo, n_hi = pol.normaliser.boxes(v_lo, v_hi)
         z_lo, z_hi = linear_bounds_over(cell.forms, np.arange(lo.shape[0]), n_lo, n_hi)
-        o_lo, o_hi = _saturate(p, *_finish(pol, Interval(z_lo, z_hi)))
+        o_lo, o_hi = _saturate(p, *_finish(pol, Interval(z_lo, z_hi), n_lo, n_hi))
     elif isinstance(p.policy, AnalyticPolicy):
         o_lo, o_hi = control_bounds(p, v_lo, v_hi)
     else:

@@ -17,8 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
 
-from abfcert.check.run import decode_decisions
-from abfcert.check.verify import arithmetic, open_certificate
+from abfcert.check.audit import arithmetic
+from abfcert.check.decisions import decode_decisions
+from abfcert.check.verify import open_certificate
 from abfcert.errors import InputError, VerificationError
 from abfcert.schema import load_candidate, sha256_hex
 from abfcert.schema.candidate import Candidate

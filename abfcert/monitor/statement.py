@@ -19,7 +19,7 @@ import numpy as np
 
 from abfcert.check.environment import dependency_versions, environment, fingerprint
 from abfcert.check.grid import Grid
-from abfcert.check.run import ROUNDING
+from abfcert.check.payload import ROUNDING
 from abfcert.monitor.build import Reachability
 from abfcert.monitor.enclosure import PICARD_ITERATIONS
 from abfcert.monitor.mesh import Mesh, edges_digest

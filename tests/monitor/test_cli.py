@@ -195,3 +195,12 @@ def test_build_refuses_bad_refinement_factors(flow: dict[str, Path], refine: str
                  "--key", str(flow["key"]), "--grid-refine", refine)  # fmt: skip
     _one_line_2(res, "--grid-refine")
     assert not out.exists()
+
+
+def test_build_refuses_to_overwrite_its_inputs(flow: dict[str, Path]) -> None:
+    res = _build(flow, flow["candidate"], str(flow["certificate"]), "--candidate",
+                 str(flow["candidate"]), "--key", str(flow["key"]))  # fmt: skip
+    _one_line_2(res, "overwrite the input")
+    res = _build(flow, flow["dir"] / "no" / "m.json", str(flow["certificate"]), "--candidate",
+                 str(flow["candidate"]), "--key", str(flow["key"]))  # fmt: skip
+    _one_line_2(res, "does not exist")
