@@ -6,9 +6,10 @@ sees them):
 
 * ``shipped``: ``certificates/kinematic/certificate.json`` — a proved *barrier* for the
   continuous loop, so it has no leaks; the monitor's danger is then its outside cells only;
-* ``leaky``: the same candidate certified for the loop as deployed (sample-and-hold every
-  0.01 s: ``loop: zero_order_hold``), which leaves ~1,400 undecided boundary cells in a dozen
-  leaking regions — a real leaky certificate, nothing planted.
+* ``leaky``: ``certificates/kinematic/deployed.candidate.json`` — the same policy and barrier
+  certified for the loop as deployed (sample-and-hold every 0.01 s, the network in float32),
+  checked here; it leaves undecided boundary cells in small leaking regions — a real leaky
+  certificate, nothing planted.
 
 Throughput: ``check_many`` on 10⁶ random states and ``check`` called 10⁵ times (one process).
 Lead times and false alarms: trajectories of the deployed loop (RK4, 10 sub-steps a period)
@@ -263,19 +264,15 @@ def main() -> None:
             **_build(*shipped, tmp / "m1.json", args.workers),
             "without_refinement": _build(*shipped, tmp / "m0.json", args.workers, depth=0),
         }
-        zoh = json.loads((KIN / "candidate.json").read_bytes())
-        zoh["loop"] = {"kind": "zero_order_hold", "dt": 0.01}
-        zoh["name"] = "kinematic-sac-barrier-zoh"
-        cand = tmp / "zoh.json"
-        cand.write_text(json.dumps(zoh))
-        cert = tmp / "zoh.cert.json"
+        cand = KIN / "deployed.candidate.json"
+        cert = tmp / "deployed.cert.json"
         wall, _, _ = _cli(
             ["check", str(cand), "-o", str(cert), "--workers", str(args.workers), "--quiet"]
         )
         cp = _predicate(cert)
         res["leaky"] = {
-            "certificate": "certificates/kinematic/candidate.json with loop zero_order_hold dt 0.01, "
-            "checked by this script",
+            "certificate": "certificates/kinematic/deployed.candidate.json (sample-and-hold "
+            "every 0.01 s, float32 network), checked by this script",
             "check_wall_seconds": wall,
             "certificate_counts": {
                 k: cp["counts"][k] for k in ("boundary", "certified", "undecided", "violation")

@@ -10,7 +10,8 @@ with its cell's bound:
 * ReLU networks with CROWN: CROWN's *linear* bounds of the network's last pre-activation,
   which hold over all of X, minimised and maximised over Y
   (:func:`abfcert.interval.crown.linear_bounds_over`), then the output activation, a float32
-  controller's evaluation error over Y, the squash and the saturation — no second CROWN pass;
+  controller's evaluation error (its bound over X, which holds on Y), the squash and the
+  saturation — no second CROWN pass;
 * analytic laws: the law bounded over Y itself (cheap);
 * anything else: the cell's bound.
 """
@@ -38,6 +39,7 @@ class CellControls:
     u_lo: F64
     u_hi: F64
     forms: LinearBounds | None
+    e_y: F64 | None = None  # a float32 controller's output error over the cell
 
     def take(self, rows: np.ndarray) -> CellControls:
         f = self.forms
@@ -53,7 +55,8 @@ class CellControls:
                 f.z_hi[rows],
             )
         )
-        return CellControls(self.u_lo[rows], self.u_hi[rows], forms)
+        e_y = None if self.e_y is None else self.e_y[rows]
+        return CellControls(self.u_lo[rows], self.u_hi[rows], forms, e_y)
 
 
 def _crown_policy(p: Problem) -> MLPPolicy | None:
@@ -67,16 +70,19 @@ def _saturate(p: Problem, lo: F64, hi: F64) -> tuple[F64, F64]:
     return lo, hi
 
 
-def _finish(pol: MLPPolicy, z: Interval, n_lo: F64, n_hi: F64) -> tuple[F64, F64]:
-    """The network's last pre-activation bounds ``z`` over the normalised input boxes
-    ``[n_lo, n_hi]`` → control bounds, exactly as :meth:`MLPPolicy.bounds` finishes CROWN's
-    output bounds (the output activation; for a float32 controller the a priori float32
-    error of the network and of the squash; the squash and rescale). A test holds the two
-    equal on whole cells, so a change there cannot go unnoticed here."""
+def _float32_error(pol: MLPPolicy, n_lo: F64, n_hi: F64) -> F64 | None:
+    """A float32 controller's a priori output error over the normalised input boxes."""
+    return None if pol.float32 is None else output_error(pol.float32, n_lo, n_hi)
+
+
+def _finish(pol: MLPPolicy, z: Interval, e_y: F64 | None) -> tuple[F64, F64]:
+    """The network's last pre-activation bounds ``z`` → control bounds, exactly as
+    :meth:`MLPPolicy.bounds` finishes CROWN's output bounds: the output activation; for a
+    float32 controller its a priori output error ``e_y`` (over a box containing the inputs)
+    and the squash's own; the squash and rescale. A test holds the two equal on whole cells,
+    so a change there cannot go unnoticed here."""
     y = pol.net.layers[-1].activation.value(z)
-    e_y = None
-    if pol.float32 is not None:
-        e_y = output_error(pol.float32, n_lo, n_hi)
+    if e_y is not None:
         y = Interval(down(y.lo - e_y), up(y.hi + e_y))
     if pol.squash == "tanh":
         assert pol.low is not None and pol.high is not None
@@ -109,16 +115,20 @@ def cell_controls(p: Problem, lo: F64, hi: F64) -> CellControls:
     crown = pol.crown
     assert crown is not None
 
+    n_out = pol.net.layers[-1].weight.shape[0]
+
     def forms(a: F64, b: F64) -> tuple[F64, ...]:
         n_lo, n_hi = pol.normaliser.boxes(*variable_boxes(p, a, b))
         f = output_linear_bounds(crown, n_lo, n_hi)
+        e_y = _float32_error(pol, n_lo, n_hi)
         # z_lo, z_hi are CROWN's bounds over the cell (∩ IBP): the controls exactly as
         # control_bounds derives them
-        u_lo, u_hi = _saturate(p, *_finish(pol, Interval(f.z_lo, f.z_hi), n_lo, n_hi))
-        return u_lo, u_hi, f.lower, f.lower_const, f.upper, f.upper_const, f.z_lo, f.z_hi
+        u_lo, u_hi = _saturate(p, *_finish(pol, Interval(f.z_lo, f.z_hi), e_y))
+        e = np.full((a.shape[0], n_out), np.nan) if e_y is None else e_y
+        return u_lo, u_hi, e, f.lower, f.lower_const, f.upper, f.upper_const, f.z_lo, f.z_hi
 
-    u_lo, u_hi, *rest = map_fixed_batches(forms, [lo, hi])
-    return CellControls(u_lo, u_hi, LinearBounds(*rest))
+    u_lo, u_hi, e, *rest = map_fixed_batches(forms, [lo, hi])
+    return CellControls(u_lo, u_hi, LinearBounds(*rest), None if pol.float32 is None else e)
 
 
 def sub_controls(p: Problem, cell: CellControls, lo: F64, hi: F64) -> tuple[F64, F64]:
@@ -131,7 +141,8 @@ def sub_controls(p: Problem, cell: CellControls, lo: F64, hi: F64) -> tuple[F64,
     if cell.forms is not None and pol is not None:
         n_lo, n_hi = pol.normaliser.boxes(v_lo, v_hi)
         z_lo, z_hi = linear_bounds_over(cell.forms, np.arange(lo.shape[0]), n_lo, n_hi)
-        o_lo, o_hi = _saturate(p, *_finish(pol, Interval(z_lo, z_hi), n_lo, n_hi))
+        # the cell's float32 error bound holds at every input of the cell, so of the sub-cell
+        o_lo, o_hi = _saturate(p, *_finish(pol, Interval(z_lo, z_hi), cell.e_y))
     elif isinstance(p.policy, AnalyticPolicy):
         o_lo, o_hi = control_bounds(p, v_lo, v_hi)
     else:
