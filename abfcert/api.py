@@ -25,6 +25,7 @@ from abfcert.check.verify import VerifyReport, verify_certificate
 from abfcert.progress import progress_bar
 
 if TYPE_CHECKING:
+    from abfcert.check.pool import Engine
     from abfcert.report.render import ReportInfo
 from abfcert.schema import read_bytes
 
@@ -66,8 +67,10 @@ def check_bytes(
     transitions: Path | None = None,
     show_progress: bool = False,
     console: Console | None = None,
+    engine: Engine | None = None,
 ) -> CheckResult:
-    """Run the check on candidate bytes, with a progress bar when asked."""
+    """Run the check on candidate bytes, with a progress bar when asked; the interval mode's
+    cell pipeline runs on ``engine`` (default: the process pool)."""
     if settings.mode == "sampled":
         from abfcert.check.sampled import check_sampled
 
@@ -79,9 +82,9 @@ def check_bytes(
             )
         return check_sampled(data, read_bytes(transitions, what="transitions"), settings)
     if not show_progress:
-        return check_candidate(data, settings)
+        return check_candidate(data, settings, engine=engine)
     with progress_bar(console or Console(stderr=True)) as cb:
-        return check_candidate(data, settings, progress=cb.cells, stage=cb.stage)
+        return check_candidate(data, settings, progress=cb.cells, stage=cb.stage, engine=engine)
 
 
 def sign_and_write(statement: dict[str, object], private_key: object, path: Path) -> bytes:
@@ -123,13 +126,17 @@ def check(
     key: object | None = None,
     output: str | Path | None = None,
     transitions: str | Path | None = None,
+    engine: Engine | None = None,
     **options: object,
 ) -> Certificate:
     """Check a candidate (a path or the exact bytes). With ``key`` (an Ed25519 private key)
-    the statement is signed, and with ``output`` also written atomically."""
+    the statement is signed, and with ``output`` also written atomically. ``engine`` runs the
+    cell pipeline (e.g. ``abfcert.check.cluster.open_engine(scheduler=...)`` for Dask)."""
     data = candidate if isinstance(candidate, bytes) else read_bytes(candidate, what="candidate")
     s = settings or build_settings(**options)  # type: ignore[arg-type]
-    result = check_bytes(data, s, transitions=Path(transitions) if transitions else None)
+    result = check_bytes(
+        data, s, transitions=Path(transitions) if transitions else None, engine=engine
+    )
     envelope = None
     if key is not None:
         from abfcert import attest

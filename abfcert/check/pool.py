@@ -9,15 +9,17 @@ per-cell result arrays.
 from __future__ import annotations
 
 import multiprocessing
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from typing import TypeVar
+from dataclasses import dataclass
+from typing import Protocol, TypeVar
 
 import numpy as np
 
 from abfcert.check.bisect import LEAVES_IN_MEMORY
 from abfcert.check.cells import ChunkResult, Refined, apply_refined, check_chunk, refine_cells
 from abfcert.check.classify import BLOCK_LEVELS
+from abfcert.check.coverage import each_open_cell_once, every_cell_once
 from abfcert.check.grid import Grid
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.settings import Settings
@@ -27,24 +29,67 @@ from abfcert.interval.quiet import quiet, quietly
 from abfcert.schema import load_candidate
 
 Progress = Callable[[int, int], None]
+Done = Callable[[int], None]
+"""Called with a task's position as it completes (in any order)."""
 T = TypeVar("T")
 R = TypeVar("R")
 
-_WORKER: dict[str, object] = {}
+
+@dataclass(frozen=True)
+class Compiled:
+    """What every task reads: the compiled problem, its grid and the settings. Each worker
+    builds its own from the candidate bytes (:func:`compile_state`), once."""
+
+    problem: Problem
+    grid: Grid
+    settings: Settings
 
 
-def _init_worker(candidate_bytes: bytes, settings: Settings) -> None:
+def compile_state(candidate_bytes: bytes, settings: Settings) -> Compiled:
+    """The compiled problem of a worker, from the exact candidate bytes."""
     cand = load_candidate(candidate_bytes)
-    _WORKER["problem"] = compile_candidate(cand)
-    _WORKER["grid"] = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
-    _WORKER["settings"] = settings
+    grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
+    return Compiled(compile_candidate(cand), grid, settings)
 
 
 @quietly
-def _work(bounds: tuple[int, int]) -> ChunkResult:
-    p, g, s = _WORKER["problem"], _WORKER["grid"], _WORKER["settings"]
-    assert isinstance(p, Problem) and isinstance(g, Grid) and isinstance(s, Settings)
-    return check_chunk(p, g, s, np.arange(bounds[0], bounds[1], dtype=np.int64))
+def chunk_task(c: Compiled, bounds: tuple[int, int]) -> ChunkResult:
+    """Phase 1 on the base cells ``bounds[0] ≤ i < bounds[1]``."""
+    idx = np.arange(bounds[0], bounds[1], dtype=np.int64)
+    return check_chunk(c.problem, c.grid, c.settings, idx)
+
+
+def refine_task(c: Compiled, args: tuple[np.ndarray, int]) -> tuple[np.ndarray, Refined]:
+    """Phase 2 on the open boundary cells ``args[0]`` with the leaf budget ``args[1]``; the
+    cells are echoed back so that the caller can prove each open cell was refined once."""
+    with quiet():
+        return args[0], refine_cells(c.problem, c.grid, c.settings, args[0], args[1])
+
+
+class Runner(Protocol):
+    """Maps a task function over tasks and returns the results in task order."""
+
+    def map(
+        self, fn: Callable[[Compiled, T], R], tasks: Sequence[T], done: Done | None = None
+    ) -> list[R]: ...
+
+    def close(self) -> None: ...
+
+
+Engine = Callable[[bytes, Compiled], Runner]
+"""Makes the runner of one check from the candidate bytes and this process's compiled state:
+:class:`PoolRunner` by default, :mod:`abfcert.check.cluster` for Dask. The engine is an
+execution detail: results never depend on it (every engine runs the same tasks)."""
+
+_WORKER: dict[str, Compiled] = {}
+
+
+def _init_worker(candidate_bytes: bytes, settings: Settings) -> None:
+    _WORKER["state"] = compile_state(candidate_bytes, settings)
+
+
+def _pooled(fn: Callable[[Compiled, T], R], task: T) -> R:
+    return fn(_WORKER["state"], task)
 
 
 _EMPTY: dict[str, tuple[tuple[int, ...], type]] = {
@@ -105,48 +150,65 @@ def per_cell_budget(s: Settings, n_open: int) -> int:
     return max(1, min(s.max_leaves_per_cell, s.max_leaves_total // max(1, n_open)))
 
 
-def _refine_work(args: tuple[np.ndarray, int]) -> Refined:
-    p, g, s = _WORKER["problem"], _WORKER["grid"], _WORKER["settings"]
-    assert isinstance(p, Problem) and isinstance(g, Grid) and isinstance(s, Settings)
-    with quiet():
-        return refine_cells(p, g, s, args[0], args[1])
-
-
 def _groups(open_rows: np.ndarray, budget: int) -> list[np.ndarray]:
     """Open cells in groups holding at most LEAVES_IN_MEMORY leaves at once."""
     size = max(1, LEAVES_IN_MEMORY // budget)
     return [open_rows[a : a + size] for a in range(0, open_rows.size, size)]
 
 
-class _Runner:
-    """Maps a worker function over tasks, in order: in this process, or on a pool of forked
+class PoolRunner:
+    """The default engine: in this process, or on a pool of ``settings.workers`` forked
     workers that compiled the candidate once (started at the first parallel map)."""
 
-    def __init__(self, candidate_bytes: bytes, problem: Problem, grid: Grid, s: Settings) -> None:
-        self.s = s
-        self.init_args = (candidate_bytes, s)
-        self.state: dict[str, object] = {"problem": problem, "grid": grid, "settings": s}
+    def __init__(self, candidate_bytes: bytes, state: Compiled) -> None:
+        self.state = state
+        self.init_args = (candidate_bytes, state.settings)
         self.pool: ProcessPoolExecutor | None = None
 
-    def map(self, fn: Callable[[T], R], tasks: list[T]) -> list[R]:
-        if self.s.workers <= 1 or len(tasks) <= 1:
-            _WORKER.update(self.state)  # this process is the worker
-            return [fn(t) for t in tasks]
+    def map(
+        self, fn: Callable[[Compiled, T], R], tasks: Sequence[T], done: Done | None = None
+    ) -> list[R]:
+        if self.state.settings.workers <= 1 or len(tasks) <= 1:
+            return _in_order((fn(self.state, t) for t in tasks), done)
         if self.pool is None:
             # fork: no re-import of the caller's __main__ (scripts without a main guard work)
             # and no start-up cost; the workers use no threads (one BLAS thread each)
             method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
             self.pool = ProcessPoolExecutor(
-                max_workers=self.s.workers,
+                max_workers=self.state.settings.workers,
                 mp_context=multiprocessing.get_context(method),
                 initializer=_init_worker,
                 initargs=self.init_args,
             )
-        return list(self.pool.map(fn, tasks))
+        futures = [self.pool.submit(_pooled, fn, t) for t in tasks]
+        return _in_order((f.result() for f in futures), done)
 
     def close(self) -> None:
         if self.pool is not None:
             self.pool.shutdown()
+
+
+def _in_order(results: Iterable[R], done: Done | None) -> list[R]:
+    """The results, taken one at a time (so that ``done`` reports each as it arrives)."""
+    out = []
+    for i, r in enumerate(results):
+        out.append(r)
+        if done:
+            done(i)
+    return out
+
+
+def _tally(progress: Progress | None, sizes: list[int]) -> Done | None:
+    """A :data:`Done` callback reporting the cells of the tasks completed so far."""
+    if progress is None:
+        return None
+    total, seen = sum(sizes), [0]
+
+    def done(i: int) -> None:
+        seen[0] += sizes[i]
+        progress(seen[0], total)
+
+    return done
 
 
 def run_cells(
@@ -156,20 +218,20 @@ def run_cells(
     s: Settings,
     progress: Progress | None = None,
     stage: Callable[[str], None] | None = None,
+    engine: Engine | None = None,
 ) -> ChunkResult:
     """The cell pipeline over every cell of ``grid``: steps 1, 2, 5 chunk by chunk, then the
-    refinement and search of the cells left open, in groups; on ``s.workers`` processes."""
+    refinement and search of the cells left open, in groups; on ``engine`` (default: the
+    process pool of ``s.workers`` processes). Fails loudly unless every cell was decided, and
+    every open cell refined, exactly once."""
     total = grid.n_cells
     chunk = int(s.chunk_size) if s.chunk_size > 0 else auto_chunk(grid)
     bounds = [(a, min(a + chunk, total)) for a in range(0, total, chunk)]
-    runner = _Runner(candidate_bytes, problem, grid, s)
+    runner = (engine or PoolRunner)(candidate_bytes, Compiled(problem, grid, s))
     try:
-        parts: list[ChunkResult] = []
-        for b, res in zip(bounds, runner.map(_work, bounds), strict=True):
-            parts.append(res)
-            if progress:
-                progress(b[1], total)
+        parts = runner.map(chunk_task, bounds, _tally(progress, [b - a for a, b in bounds]))
         cells = merge(parts, grid.n_dims)
+        every_cell_once(cells.index, total)
         refine_open(cells, s, runner, progress, stage)
     finally:
         runner.close()
@@ -179,7 +241,7 @@ def run_cells(
 def refine_open(
     cells: ChunkResult,
     s: Settings,
-    runner: _Runner,
+    runner: Runner,
     progress: Progress | None = None,
     stage: Callable[[str], None] | None = None,
 ) -> None:
@@ -194,14 +256,11 @@ def refine_open(
         stage(f"refining {open_rows.size:,} open cells")
     groups = _groups(open_rows, budget)
     tasks = [(cells.b_index[g], budget) for g in groups]
-    found: list[Refined] = []
-    done = 0
-    for g, r in zip(groups, runner.map(_refine_work, tasks), strict=True):
+    echoed = runner.map(refine_task, tasks, _tally(progress, [g.size for g in groups]))
+    found = [r for _, r in echoed]
+    each_open_cell_once(cells.b_index[open_rows], [c for c, _ in echoed], [r.status for r in found])
+    for g, r in zip(groups, found, strict=True):
         apply_refined(cells, g, r)
-        found.append(r)
-        done += g.size
-        if progress:
-            progress(done, open_rows.size)
     ws = [r.witnesses for r in found if r.witnesses is not None and r.witnesses.proved.size]
     cells.witnesses = Witnesses.concat(ws) if ws else None
     cells.witness_cells = np.concatenate([r.witness_cells for r in found])

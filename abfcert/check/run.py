@@ -20,7 +20,7 @@ from abfcert.check.condition import interior_failures
 from abfcert.check.decisions import decode_decisions
 from abfcert.check.grid import Grid
 from abfcert.check.hidden import check_hidden
-from abfcert.check.pool import Progress, run_cells
+from abfcert.check.pool import Engine, Progress, run_cells
 from abfcert.check.preconditions import check_preconditions
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.sections import boundary_status
@@ -74,8 +74,10 @@ def check_candidate(
     *,
     progress: Progress | None = None,
     stage: Callable[[str], None] | None = None,
+    engine: Engine | None = None,
 ) -> CheckResult:
-    """Check a candidate (the exact file bytes) and build the certificate payload."""
+    """Check a candidate (the exact file bytes) and build the certificate payload; the cell
+    pipeline runs on ``engine`` (default: the process pool; the payload never depends on it)."""
     keep_freed_memory()  # before the pool forks, so the workers inherit it
     s = settings or Settings()
     if s.mode == "sampled":
@@ -90,7 +92,7 @@ def check_candidate(
     st.done("preconditions")
 
     st.start("cells")
-    cells = run_cells(candidate_bytes, p, grid, s, progress, stage)
+    cells = run_cells(candidate_bytes, p, grid, s, progress, stage, engine)
     st.done("cells")
 
     st.start("separation")
