@@ -47,3 +47,8 @@ class VerificationError(AbfcertError):
 
 class SignatureError(VerificationError):
     """The signature over the exact payload bytes does not verify."""
+
+
+class ClusterError(AbfcertError):
+    """A Dask cluster cannot run the check: unreachable, without workers, in another
+    environment, or it kept losing a task (exit 2; no certificate is written)."""

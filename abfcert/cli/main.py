@@ -166,7 +166,21 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     "--workers",
     type=click.IntRange(1, 256),
     default=None,
-    help="worker processes [default: all cores]",
+    help="worker processes of the local pool [default: all cores]",
+)
+@click.option(
+    "--scheduler",
+    metavar="tcp://HOST:PORT",
+    default=None,
+    help="run the cells on the Dask cluster of this scheduler (the dask extra; not with --workers)",
+)
+@click.option(
+    "--dask-local",
+    type=click.IntRange(1, 256),
+    metavar="N",
+    default=None,
+    help="run the cells on a local Dask cluster of N single-threaded worker processes "
+    "(the dask extra; not with --workers)",
 )
 @click.option(
     "--epsilon-max",
@@ -224,6 +238,8 @@ def check(
     max_leaves_per_cell: int | None,
     max_leaves: int | None,
     workers: int | None,
+    scheduler: str | None,
+    dask_local: int | None,
     epsilon_max: float | None,
     require: tuple[str, str] | None,
     mode: str | None,
@@ -236,9 +252,16 @@ def check(
 ) -> None:
     """Certify CANDIDATE and write a signed certificate."""
     from abfcert.api import build_settings, check_bytes, sign_and_write
+    from abfcert.cli import engine as engines
     from abfcert.cli.summary import print_summary
     from abfcert.schema import read_bytes
 
+    engines.validate(
+        scheduler=scheduler,
+        dask_local=dask_local,
+        workers=workers,
+        sampled=mode == "sampled" or emit_queries is not None,
+    )
     out_path = output_path(
         output or Path(candidate).with_suffix(".certificate.json"),
         what="certificate",
@@ -276,13 +299,16 @@ def check(
         )
         return
     private_key, key_desc = _load_private_key(key)
-    result = check_bytes(
-        data,
-        settings,
-        transitions=Path(transitions) if transitions else None,
-        show_progress=not quiet,
-        console=err,
-    )
+    with engines.opened(scheduler, dask_local) as engine:
+        result = check_bytes(
+            data,
+            settings,
+            transitions=Path(transitions) if transitions else None,
+            show_progress=not quiet,
+            console=err,
+            engine=engine,
+        )
+        ran_on = engine.describe() if engine is not None else None
     envelope = sign_and_write(result.statement, private_key, out_path)
     if report_path:
         from abfcert.api import write_report
@@ -294,6 +320,7 @@ def check(
         out,
         signature=f"certificate: {out_path} (signed with {key_desc})"
         + (f"; report: {report_path}" if report_path else ""),
+        engine=ran_on,
     )
     sys.exit(0 if result.predicate.verdict.meets_requirement else 1)
 

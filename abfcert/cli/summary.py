@@ -26,6 +26,7 @@ def print_summary(
     *,
     signature: str | None = None,
     timing_label: str = "wall time",
+    engine: str | None = None,
 ) -> None:
     c, e, v = pred.counts, pred.epsilon, pred.verdict
     console.print(
@@ -124,4 +125,5 @@ def print_summary(
         console.print(f"  assumes: {a}")
     if signature:
         console.print(signature)
-    console.print(f"[dim]{timing_label} {pred.timings.wall_seconds:.1f} s[/dim]")
+    on = f" on {escape(engine)}" if engine else ""  # an execution detail: not in the payload
+    console.print(f"[dim]{timing_label} {pred.timings.wall_seconds:.1f} s{on}[/dim]")
