@@ -43,7 +43,7 @@ class DaskEngine:
             n_workers=n,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,  # no port to collide with another check's
+            dashboard_address=":0",  # its HTTP routes on a free port, never 8787 twice
             silence_logs=logging.ERROR,
             env=ONE_THREAD,
         )

@@ -41,8 +41,9 @@ class DaskRunner:
         from distributed import KilledWorker, as_completed
 
         name = self.plugin.name
+        label = f"{name}-{getattr(fn, '__name__', 'task')}"  # keys the dashboard shows
         futures = [
-            self.client.submit(run_task, name, fn, t, key=f"{name}-{fn.__name__}-{i}", pure=False)
+            self.client.submit(run_task, name, fn, t, key=f"{label}-{i}", pure=False)
             for i, t in enumerate(tasks)
         ]
         position = {f.key: i for i, f in enumerate(futures)}
