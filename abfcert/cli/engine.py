@@ -10,6 +10,7 @@ cell), and every refusal is one line.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING
@@ -63,5 +64,26 @@ def opened(scheduler: str | None, dask_local: int | None) -> Iterator[DaskEngine
         return
     from abfcert.check.cluster import open_engine
 
-    with open_engine(scheduler=scheduler, local=dask_local) as engine:
+    with _dask_logs_silenced(), open_engine(scheduler=scheduler, local=dask_local) as engine:
         yield engine
+
+
+@contextmanager
+def _dask_logs_silenced() -> Iterator[None]:
+    """The CLI's errors are one line: Dask's own log records (a lost worker, a failed
+    reconnect) would add theirs, and what they report ends in one of ours anyway."""
+    import distributed  # noqa: F401  (configures its loggers on import)
+
+    loggers = [
+        logging.getLogger(n)
+        for n in list(logging.root.manager.loggerDict)
+        if n == "distributed" or n.startswith("distributed.")
+    ]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)

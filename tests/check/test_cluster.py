@@ -112,3 +112,13 @@ def test_the_plugin_ships_bytes_not_a_compiled_problem() -> None:
     shipped = loads(dumps(plugin))  # as Dask sends it to a worker
     assert shipped._state is None and shipped.candidate_bytes == ARC
     assert shipped.state().grid.n_cells == 900
+
+
+def test_the_python_api_runs_on_the_callers_client(engine: DaskEngine, reference: bytes) -> None:
+    import abfcert
+
+    with open_engine(client=engine.client) as attached:
+        cert = abfcert.check(ARC, settings=S, engine=attached)
+        assert attached.describe().startswith("Dask scheduler tcp://127.0.0.1:")
+    assert payload(cert.result) == reference
+    assert engine.client.status == "running"  # closing the attached engine kept it open

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable, Sequence
+from concurrent.futures import CancelledError
 from typing import TYPE_CHECKING, TypeVar
 
 from abfcert.check.cluster.plugin import CandidatePlugin, run_task
@@ -60,10 +61,9 @@ class DaskRunner:
                 f"the Dask cluster lost the workers running task {exc.task!r} too often "
                 "(distributed.scheduler.allowed-failures); no certificate written"
             ) from None
-        except (OSError, TimeoutError) as exc:  # CommClosedError is an OSError
+        except (OSError, TimeoutError, CancelledError) as exc:  # CommClosedError: an OSError
             raise ClusterError(
-                f"lost the Dask scheduler mid-run ({type(exc).__name__}: {exc}); "
-                "no certificate written"
+                f"lost the Dask scheduler mid-run ({type(exc).__name__}); no certificate written"
             ) from None
         finally:
             self.client.cancel([f for f in futures if not f.done()])
