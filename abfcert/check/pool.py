@@ -181,7 +181,11 @@ class PoolRunner:
                 initargs=self.init_args,
             )
         futures = [self.pool.submit(_pooled, fn, t) for t in tasks]
-        return _in_order((f.result() for f in futures), done)
+        try:
+            return _in_order((f.result() for f in futures), done)
+        finally:  # after a failure (or ^C), the tasks not yet started never start
+            for f in futures:
+                f.cancel()
 
     def close(self) -> None:
         if self.pool is not None:

@@ -34,6 +34,16 @@ class KillOnce:
         os._exit(1)  # the worker process dies mid-task, its result never sent
 
 
+@dataclass(frozen=True)
+class KillAlways:
+    """A task function whose every task kills its worker process."""
+
+    fn: Callable[[Compiled, Any], Any]
+
+    def __call__(self, c: Compiled, task: Any) -> Any:
+        os._exit(1)
+
+
 class Wrapped:
     """A runner whose results pass through ``change`` (and whose task functions may be
     wrapped by ``wrap``) on the way from the real runner to the pipeline."""

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from builders import to_bytes
 from cases import leaking_arc
-from engines import KillOnce, wrapping
+from engines import KillAlways, KillOnce, wrapping
 
 from abfcert.attest import canonicalize
 from abfcert.check.run import check_candidate
@@ -72,6 +72,19 @@ def test_a_worker_killed_mid_run_is_survived(
     assert set(died) == {"killed-chunk_task", "killed-refine_task"}
     assert payload(res) == reference
     engine.client.wait_for_workers(2, timeout=60)  # the nanny restarted the dead worker
+
+
+def test_a_task_that_keeps_killing_its_workers_stops_the_check_in_one_line() -> None:
+    import dask
+
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 0}),
+        open_engine(local=1) as one,
+        pytest.raises(
+            ClusterError, match=r"^1 Dask worker died running task 'abfcert-\S+-\d+' \(distributed"
+        ),
+    ):
+        check_candidate(ARC, S, engine=wrapping(one, wrap=KillAlways))
 
 
 def test_a_result_lost_on_the_way_fails_loudly(engine: DaskEngine) -> None:

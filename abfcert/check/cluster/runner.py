@@ -52,13 +52,15 @@ class DaskRunner:
         try:
             for f in as_completed(futures):
                 i = position[f.key]
+                if i in out:  # announced twice (a recomputation): the first result stands
+                    continue
                 out[i] = f.result()
                 f.release()
                 if done:
                     done(i)
         except KilledWorker as exc:
             raise ClusterError(
-                f"the Dask cluster lost the workers running task {exc.task!r} too often "
+                f"{_workers(exc.allowed_failures + 1)} died running task {exc.task!r} "
                 "(distributed.scheduler.allowed-failures); no certificate written"
             ) from None
         except (OSError, TimeoutError, CancelledError) as exc:  # CommClosedError: an OSError
@@ -74,3 +76,7 @@ class DaskRunner:
         """Remove the candidate from the workers (best effort: the scheduler may be gone)."""
         with contextlib.suppress(Exception):  # a vanished cluster holds no candidate either
             self.client.unregister_worker_plugin(self.plugin.name)
+
+
+def _workers(n: int) -> str:
+    return f"{n} Dask worker{'s' if n != 1 else ''}"
