@@ -22,7 +22,7 @@ from abfcert.check.preconditions import PreconditionReport
 from abfcert.check.problem import Problem
 from abfcert.check.separation import BoxResult
 from abfcert.check.settings import Settings
-from abfcert.check.verdict import Findings, decide, failures, summary
+from abfcert.check.verdict import Findings, VerdictResult, decide, failures, summary
 from abfcert.errors import InputError
 from abfcert.interval.batching import BATCH_ROWS
 from abfcert.interval.rounding import F64
@@ -167,19 +167,6 @@ def predicate(o: Outcome) -> cm.Predicate:
     hidden, unproved = sections.hidden(cand, p, o.hidden)
     cross = sections.cross_check(cand, o.preconditions)
     decisions = encode_decisions(cells.status)
-    findings = Findings(
-        violations=counts.violation,
-        enclosure_failed=enclosure.failed,
-        enclosure_proven=enclosure.proven_failures,
-        separation_failed=[
-            (f"{kind} box {b.index}", b.failed_cells, b.proven_failures)
-            for kind, boxes in (("unsafe", separation.unsafe), ("initial", separation.initial))
-            for b in boxes
-            if not b.proved
-        ],
-        cross_check_failed=cross.performed and cross.passed is False,
-        gamma_failures=o.gamma_failures,
-    )
     verdict = decide(
         sampled=s.mode == "sampled",
         unproved_assumptions=unproved,
@@ -193,7 +180,7 @@ def predicate(o: Outcome) -> cm.Predicate:
         epsilon_max=s.epsilon_max,
         require=s.require,
     )
-    rejection, proven, line = summary(verdict, s.epsilon_max, findings)
+    findings = _findings(counts, separation, enclosure, cross, o.gamma_failures)
     return cm.Predicate(
         issued_at=issued_at(),
         candidate=cm.CandidateRef(
@@ -219,19 +206,7 @@ def predicate(o: Outcome) -> cm.Predicate:
         hidden=hidden,
         cross_check=cross,
         preconditions=sections.preconditions(o.preconditions),
-        verdict=cm.Verdict(
-            evidence=verdict.evidence,
-            klass=verdict.klass,
-            epsilon=verdict.epsilon,
-            epsilon_max=s.epsilon_max,
-            epsilon_max_source=s.epsilon_max_source,
-            require=list(s.require),
-            meets_requirement=verdict.meets,
-            reasons=verdict.reasons,
-            rejection=rejection,
-            proven=proven,
-            summary=line,
-        ),
+        verdict=verdict_record(verdict, s, findings),
         claim=claim(o, hidden.proved, counts.certified, cross),
         candidate_claims=compare_claims(cand, eps.verdict_value, verdict.klass),
         decisions=decisions,
@@ -243,6 +218,46 @@ def predicate(o: Outcome) -> cm.Predicate:
         ),
         refinement=sections.refinement(cells, s) if s.mode == "interval" else None,
         timings=cm.Timings(wall_seconds=0.0, stages={}),
+    )
+
+
+def _findings(
+    counts: cm.Counts,
+    separation: cm.Separation,
+    enclosure: cm.Enclosure,
+    cross: cm.CrossCheck,
+    gamma_failures: int,
+) -> Findings:
+    """What the check established against the candidate (for the verdict's wording)."""
+    return Findings(
+        violations=counts.violation,
+        enclosure_failed=enclosure.failed,
+        enclosure_proven=enclosure.proven_failures,
+        separation_failed=[
+            (f"{kind} box {b.index}", b.failed_cells, b.proven_failures)
+            for kind, boxes in (("unsafe", separation.unsafe), ("initial", separation.initial))
+            for b in boxes
+            if not b.proved
+        ],
+        cross_check_failed=cross.performed and cross.passed is False,
+        gamma_failures=gamma_failures,
+    )
+
+
+def verdict_record(verdict: VerdictResult, s: Settings, findings: Findings) -> cm.Verdict:
+    rejection, proven, line = summary(verdict, s.epsilon_max, findings)
+    return cm.Verdict(
+        evidence=verdict.evidence,
+        klass=verdict.klass,
+        epsilon=verdict.epsilon,
+        epsilon_max=s.epsilon_max,
+        epsilon_max_source=s.epsilon_max_source,
+        require=list(s.require),
+        meets_requirement=verdict.meets,
+        reasons=verdict.reasons,
+        rejection=rejection,
+        proven=proven,
+        summary=line,
     )
 
 

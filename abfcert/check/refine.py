@@ -115,6 +115,65 @@ Decide = Callable[[Leaves, np.ndarray], np.ndarray]
 cell whether it is decided otherwise (a proven violation), so that its refinement stops."""
 
 
+@dataclass
+class _Cells:
+    """Per-cell bookkeeping of one refinement (rows = the boundary cells refined)."""
+
+    leaves: np.ndarray
+    depth: np.ndarray
+    exhausted: np.ndarray
+    lie_worst: F64
+    area_total: F64
+    futile: np.ndarray
+    prev_worst: F64
+
+    @staticmethod
+    def start(lb: LeafBounds, ok0: np.ndarray) -> _Cells:
+        n = ok0.size
+        return _Cells(
+            leaves=np.ones(n, dtype=np.int64),
+            depth=np.zeros(n, dtype=np.int16),
+            exhausted=np.zeros(n, dtype=bool),
+            lie_worst=lb.lie_lo.copy(),
+            area_total=np.zeros(n),
+            futile=np.zeros(n, dtype=np.int8),
+            prev_worst=np.where(ok0, np.inf, lb.lie_lo),
+        )
+
+
+def _move(active: Leaves, frozen: Leaves, stop: np.ndarray) -> tuple[Leaves, Leaves]:
+    """The leaves of cells ``stop`` (a per-cell mask) move from active to frozen (pending)."""
+    hit = stop[active.owner]
+    return active.take(np.nonzero(~hit)[0]), Leaves.concat(frozen, active.take(np.nonzero(hit)[0]))
+
+
+def _next_level(p: Problem, s: Settings, c: _Cells, active: Leaves, level: int) -> Leaves:
+    """Split every active leaf, drop the children B does not cross, bound the others, record
+    the certified ones; returns the uncertified children."""
+    n = c.leaves.size
+    dom_w = p.domain_hi - p.domain_lo
+    k = 1 << active.lo.shape[1]
+    ch_lo, ch_hi, _ = split(active.lo, active.hi)
+    parent = np.repeat(active.owner, k)
+    real = split_mask(ch_lo, ch_hi)
+    c.lie_worst[np.unique(active.owner)] = np.inf  # refined: worst over the new leaves
+    ch_lo, ch_hi, parent = ch_lo[real], ch_hi[real], parent[real]
+    vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
+    crossing = ~((vb_hi < 0) | (vb_lo > 0))  # NaN bounds prove nothing: kept
+    ch_lo, ch_hi, parent = ch_lo[crossing], ch_hi[crossing], parent[crossing]
+    c.leaves += np.bincount(parent, minlength=n)
+    c.depth[np.unique(parent)] = level
+    clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight)
+    good = certifies(p, clb, s.tau)
+    np.add.at(
+        c.area_total,
+        parent[good],
+        level_set_area(clb.g_lo[good], clb.g_hi[good], ch_lo[good], ch_hi[good], dom_w),
+    )
+    np.minimum.at(c.lie_worst, parent, clb.lie_lo)
+    return Leaves.of(parent, ch_lo, ch_hi, clb).take(np.nonzero(~good)[0])
+
+
 def refine(
     p: Problem,
     s: Settings,
@@ -127,80 +186,47 @@ def refine(
 ) -> Refinement:
     """Refine the boundary cells ``lo, hi`` (their bounds ``lb``) as the module doc says,
     adaptively: a cell is refined until it is decided, its leaf budget (``max_leaves``, else
-    the settings') would be exceeded by its next split, or ``s.depth`` levels. ``decide`` is
-    called on the leaves of the cells still being refined every SEARCH_EVERY levels, and on
-    all pending leaves at the end; a cell it decides stops there
-    (its leaves stay pending). A cell's calls depend on its own refinement only."""
+    the settings') would be exceeded by its next split, its bounds stall (:func:`_stalled`),
+    or ``s.depth`` levels. ``decide`` is called on the leaves of the cells still being refined
+    every SEARCH_EVERY levels, and on all pending leaves at the end; a cell it decides stops
+    there (its leaves stay pending). A cell's calls depend on its own refinement only."""
     budget = s.max_leaves_per_cell if max_leaves is None else max_leaves
     n = lo.shape[0]
     dom_w = p.domain_hi - p.domain_lo
-    area_total = np.zeros(n)
-    lie_worst = lb.lie_lo.copy()
-    leaves = np.ones(n, dtype=np.int64)
-    depth = np.zeros(n, dtype=np.int16)
-    exhausted = np.zeros(n, dtype=bool)
     ok0 = certifies(p, lb, s.tau)
-    area_total[ok0] = level_set_area(lb.g_lo[ok0], lb.g_hi[ok0], lo[ok0], hi[ok0], dom_w)
+    c = _Cells.start(lb, ok0)
+    c.area_total[ok0] = level_set_area(lb.g_lo[ok0], lb.g_hi[ok0], lo[ok0], hi[ok0], dom_w)
     rows = np.nonzero(~ok0)[0]
     active = Leaves(rows, lo[rows], hi[rows], lb.lie_lo[rows], lb.g_lo[rows], lb.g_hi[rows])
     frozen = active.take(np.empty(0, dtype=np.int64))
-    futile = np.zeros(n, dtype=np.int8)
-    prev_worst = np.where(ok0, np.inf, lb.lie_lo)
-    levels = 0 if s.near_boundary_only else s.depth
-    for level in range(1, levels + 1):
+    k = 1 << lo.shape[1]
+    for level in range(1, (0 if s.near_boundary_only else s.depth) + 1):
         done_levels = level - 1
         if decide is not None and done_levels and done_levels % SEARCH_EVERY == 0 and active.size:
-            done = decide(active, depth)[active.owner]
-            frozen = Leaves.concat(frozen, active.take(np.nonzero(done)[0]))
-            active = active.take(np.nonzero(~done)[0])
-        if active.size == 0:
-            break
+            active, frozen = _move(active, frozen, decide(active, c.depth))
         # over budget: the cell's leaves stay as they are (pending) instead of being split
-        k = 1 << lo.shape[1]
         counts = np.bincount(active.owner, minlength=n)
-        over_cell = (counts * k + leaves > budget) & (counts > 0)
-        exhausted |= over_cell
-        over = over_cell[active.owner]
-        frozen = Leaves.concat(frozen, active.take(np.nonzero(over)[0]))
-        active = active.take(np.nonzero(~over)[0])
+        over = (counts * k + c.leaves > budget) & (counts > 0)
+        c.exhausted |= over
+        active, frozen = _move(active, frozen, over)
         if active.size == 0:
             break
-        ch_lo, ch_hi, _ = split(active.lo, active.hi)
-        parent = np.repeat(active.owner, k)
-        real = split_mask(ch_lo, ch_hi)
-        lie_worst[np.unique(active.owner)] = np.inf  # refined: worst over the new leaves
-        ch_lo, ch_hi, parent = ch_lo[real], ch_hi[real], parent[real]
-        vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
-        crossing = ~((vb_hi < 0) | (vb_lo > 0))  # NaN bounds prove nothing: kept
-        ch_lo, ch_hi, parent = ch_lo[crossing], ch_hi[crossing], parent[crossing]
-        leaves += np.bincount(parent, minlength=n)
-        depth[np.unique(parent)] = level
-        clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight)
-        good = certifies(p, clb, s.tau)
-        np.add.at(
-            area_total,
-            parent[good],
-            level_set_area(clb.g_lo[good], clb.g_hi[good], ch_lo[good], ch_hi[good], dom_w),
-        )
-        np.minimum.at(lie_worst, parent, clb.lie_lo)
-        active = Leaves.of(parent, ch_lo, ch_hi, clb).take(np.nonzero(~good)[0])
+        active = _next_level(p, s, c, active, level)
         worst = np.full(n, np.inf)
         np.minimum.at(worst, active.owner, np.where(np.isnan(active.lie), -np.inf, active.lie))
-        futile = _stalled(futile, worst, prev_worst, level, s.tau, p.gamma is None)
-        prev_worst = worst
-        stop = (futile >= FUTILE_LEVELS)[active.owner]
-        exhausted |= futile >= FUTILE_LEVELS
-        frozen = Leaves.concat(frozen, active.take(np.nonzero(stop)[0]))
-        active = active.take(np.nonzero(~stop)[0])
+        c.futile = _stalled(c.futile, worst, c.prev_worst, level, s.tau, p.gamma is None)
+        c.prev_worst = worst
+        c.exhausted |= c.futile >= FUTILE_LEVELS
+        active, frozen = _move(active, frozen, c.futile >= FUTILE_LEVELS)
     pend = Leaves.concat(active, frozen)
     if decide is not None and pend.size:
-        decide(pend, depth)
+        decide(pend, c.depth)
     area_leak = np.zeros(n)
     if pend.size:
         a = level_set_area(pend.g_lo, pend.g_hi, pend.lo, pend.hi, dom_w)
-        np.add.at(area_total, pend.owner, a)
+        np.add.at(c.area_total, pend.owner, a)
         np.add.at(area_leak, pend.owner, a)
-    return Refinement(leaves, depth, exhausted, lie_worst, area_total, area_leak, pend)
+    return Refinement(c.leaves, c.depth, c.exhausted, c.lie_worst, c.area_total, area_leak, pend)
 
 
 def leak_hulls(pend: Leaves, n: int) -> tuple[F64, F64]:

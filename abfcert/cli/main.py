@@ -117,6 +117,29 @@ def cli() -> None:
     """Learn and certify neural almost-barrier functions for path-tracking controllers."""
 
 
+def _check_outputs(
+    candidate: str,
+    output: str | None,
+    transitions: str | None,
+    key: str | None,
+    report_path: str | None,
+    emit_queries: str | None,
+) -> Path:
+    """Every file `check` will write, validated before any work; the certificate's path."""
+    inputs = [candidate, transitions, key]
+    out_path = output_path(
+        output or Path(candidate).with_suffix(".certificate.json"),
+        what="certificate",
+        option="--output",
+        inputs=inputs,
+    )
+    if report_path:
+        output_path(report_path, what="report", option="--report", inputs=inputs, others=[out_path])
+    if emit_queries:
+        output_path(emit_queries, what="queries", option="--emit-queries", inputs=[candidate])
+    return out_path
+
+
 def _load_private_key(key: str | None) -> tuple[object, str]:
     from abfcert import attest
 
@@ -262,22 +285,7 @@ def check(
         workers=workers,
         sampled=mode == "sampled" or emit_queries is not None,
     )
-    out_path = output_path(
-        output or Path(candidate).with_suffix(".certificate.json"),
-        what="certificate",
-        option="--output",
-        inputs=[candidate, transitions, key],
-    )
-    if report_path:
-        output_path(
-            report_path,
-            what="report",
-            option="--report",
-            inputs=[candidate, transitions, key],
-            others=[out_path],
-        )
-    if emit_queries:
-        output_path(emit_queries, what="queries", option="--emit-queries", inputs=[candidate])
+    out_path = _check_outputs(candidate, output, transitions, key, report_path, emit_queries)
     data = read_bytes(candidate, what="candidate")
     settings = build_settings(
         depth=depth,

@@ -20,19 +20,22 @@ def _cross(pred: cm.Predicate) -> str:
     return "passed" if cc.passed else "FAILED"
 
 
-def print_summary(
-    pred: cm.Predicate,
-    console: Console,
-    *,
-    signature: str | None = None,
-    timing_label: str = "wall time",
-    engine: str | None = None,
-) -> None:
-    c, e, v = pred.counts, pred.epsilon, pred.verdict
+COUNT_COLUMNS = (
+    "outside",
+    "inside",
+    "boundary",
+    "certified",
+    "with zero",
+    "undecided",
+    "violation",
+)
+
+
+def _header(pred: cm.Predicate, console: Console) -> None:
+    g = pred.grid
     console.print(
         f"[bold]{pred.candidate.name}[/bold]  (candidate sha256 {pred.candidate.sha256[:16]}…)"
     )
-    g = pred.grid
     console.print(
         f"grid {' × '.join(map(str, g.cells))} = {g.total:,} cells over ({', '.join(g.dims)}); "
         f"mode {pred.settings.mode}, τ = {pred.settings.tau:g}"
@@ -44,31 +47,15 @@ def print_summary(
             f"deepest level {len(ref.depth_needed) - 1} (max {ref.max_depth}), leaf budget "
             f"{ref.leaf_budget_per_cell:,}/cell, exhausted on {ref.budget_exhausted:,} cells"
         )
+
+
+def _counts(pred: cm.Predicate, console: Console) -> None:
+    c, e = pred.counts, pred.epsilon
     t = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
-    for col in (
-        "outside",
-        "inside",
-        "boundary",
-        "certified",
-        "with zero",
-        "undecided",
-        "violation",
-    ):
+    for col in COUNT_COLUMNS:
         t.add_column(col, justify="right")
-    t.add_row(
-        *(
-            f"{x:,}"
-            for x in (
-                c.outside,
-                c.inside,
-                c.boundary,
-                c.certified,
-                c.certified_with_zero,
-                c.undecided,
-                c.violation,
-            )
-        )
-    )
+    values = (c.outside, c.inside, c.boundary, c.certified, c.certified_with_zero)
+    t.add_row(*(f"{x:,}" for x in (*values, c.undecided, c.violation)))
     console.print(t)
     per = ", ".join(
         f"{k.dim}: {_pct(k.epsilon)} ({k.uncertified}/{k.denominator})" for k in e.per_class
@@ -77,6 +64,9 @@ def print_summary(
         f"ε_cells = {_pct(e.cells)} ({e.numerator:,}/{e.denominator:,}); per orientation class: {per}"
     )
     console.print(f"ε_area ≈ {_pct(e.area_estimate)} [dim](an estimate)[/dim]")
+
+
+def _proofs(pred: cm.Predicate, console: Console) -> None:
     sep = pred.separation
     console.print(
         f"separation {'proved' if sep.proved else 'NOT proved'}; enclosure {'proved' if pred.enclosure.proved else 'FAILED'}; "
@@ -90,25 +80,33 @@ def print_summary(
         console.print(
             f"hidden states {', '.join(pred.hidden.dims)}: invariance {'proved' if pred.hidden.proved else 'NOT proved'}"
         )
-    if pred.leaking_regions:
-        lt = Table(
-            title=f"largest leaking regions ({pred.regions_total} in all)",
-            box=None,
-            header_style="bold",
+
+
+def _regions(pred: cm.Predicate, console: Console) -> None:
+    if not pred.leaking_regions:
+        return
+    lt = Table(
+        title=f"largest leaking regions ({pred.regions_total} in all)",
+        box=None,
+        header_style="bold",
+    )
+    for col in ("#", "cells", "share", "worst L_f B", "proven", "box"):
+        lt.add_column(col)
+    for r in pred.leaking_regions[:5]:
+        box = ", ".join(f"[{a:.3g}, {b:.3g}]" for a, b in zip(r.box.lo, r.box.hi, strict=True))
+        lt.add_row(
+            str(r.id),
+            f"{r.cells:,}",
+            _pct(r.share_of_boundary),
+            "n/a" if r.worst_lie_lower is None else f"{r.worst_lie_lower:.3g}",
+            "yes" if r.proven else "undecided",
+            box,
         )
-        for col in ("#", "cells", "share", "worst L_f B", "proven", "box"):
-            lt.add_column(col)
-        for r in pred.leaking_regions[:5]:
-            box = ", ".join(f"[{a:.3g}, {b:.3g}]" for a, b in zip(r.box.lo, r.box.hi, strict=True))
-            lt.add_row(
-                str(r.id),
-                f"{r.cells:,}",
-                _pct(r.share_of_boundary),
-                "n/a" if r.worst_lie_lower is None else f"{r.worst_lie_lower:.3g}",
-                "yes" if r.proven else "undecided",
-                box,
-            )
-        console.print(lt)
+    console.print(lt)
+
+
+def _verdict(pred: cm.Predicate, console: Console) -> None:
+    v = pred.verdict
     color = {"barrier": "green", "almost-barrier": "yellow", "rejected": "red"}[v.klass]
     eps = "n/a" if v.epsilon is None else f"{100 * v.epsilon:.3f} %"
     line = v.summary or f"{v.evidence} {v.klass}"
@@ -123,6 +121,20 @@ def print_summary(
     console.print(f"claim: {pred.claim.text}")
     for a in pred.claim.assumptions:
         console.print(f"  assumes: {a}")
+
+
+def print_summary(
+    pred: cm.Predicate,
+    console: Console,
+    *,
+    signature: str | None = None,
+    timing_label: str = "wall time",
+    engine: str | None = None,
+) -> None:
+    """The certificate in a screenful: grid and refinement, counts and ε, the proofs, the
+    leaking regions, the verdict and claim, then where it was written and how long it took."""
+    for section in (_header, _counts, _proofs, _regions, _verdict):
+        section(pred, console)
     if signature:
         console.print(signature)
     on = f" on {escape(engine)}" if engine else ""  # an execution detail: not in the payload
