@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from abfcert.check.problem import Problem
+from abfcert.check.problem import MLPPolicy, Problem
 from abfcert.interval.affine import dot_lower, dot_upper
 from abfcert.interval.batching import map_fixed_batches
 from abfcert.interval.core import Interval
@@ -35,9 +35,15 @@ def variable_boxes(p: Problem, lo: F64, hi: F64) -> tuple[F64, F64]:
     return v_lo, v_hi
 
 
-def control_bounds(p: Problem, v_lo: F64, v_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
-    """Controls over the variable boxes, saturated to U (saturation is monotone)."""
-    u_lo, u_hi = p.policy.bounds(v_lo, v_hi, tight=tight)
+def control_bounds(
+    p: Problem, v_lo: F64, v_hi: F64, *, tight: bool = True, float32_error: F64 | None = None
+) -> tuple[F64, F64]:
+    """Controls over the variable boxes, saturated to U (saturation is monotone);
+    ``float32_error`` reuses a float32 controller's error bound over containing boxes."""
+    if float32_error is not None and isinstance(p.policy, MLPPolicy):
+        u_lo, u_hi = p.policy.bounds(v_lo, v_hi, tight=tight, float32_error=float32_error)
+    else:
+        u_lo, u_hi = p.policy.bounds(v_lo, v_hi, tight=tight)
     u_lo = np.clip(u_lo, p.control_lo, p.control_hi)
     u_hi = np.clip(u_hi, p.control_lo, p.control_hi)
     u_lo = np.where(np.isnan(u_lo), p.control_lo, u_lo)
@@ -115,10 +121,15 @@ def held_state_boxes(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, 
         every,
     )
     rows = np.arange(n)  # the leaves still contracting by more than CONTRACTION_GAIN
+    e32 = None  # a float32 controller's error over E₀ bounds it over every E_n ⊆ E₀
+    if isinstance(p.policy, MLPPolicy) and p.policy.float32 is not None:
+        c_lo, c_hi = v_lo.copy(), v_hi.copy()
+        c_lo[:, :n_s], c_hi[:, :n_s] = e_lo, e_hi
+        e32 = p.policy.float32_error(c_lo, c_hi)
     for _ in range(CONTRACTIONS):
         c_lo, c_hi = v_lo[rows].copy(), v_hi[rows].copy()
         c_lo[:, :n_s], c_hi[:, :n_s] = e_lo[rows], e_hi[rows]
-        u_lo, u_hi = control_bounds(p, c_lo, c_hi)
+        u_lo, u_hi = control_bounds(p, c_lo, c_hi, float32_error=None if e32 is None else e32[rows])
         new_lo, new_hi = period(e_lo[rows], e_hi[rows], u_lo, u_hi, rows)
         before = (e_hi[rows] - e_lo[rows]).sum(axis=1)
         e_lo[rows], e_hi[rows] = new_lo, new_hi

@@ -98,9 +98,20 @@ class MLPPolicy:
     order: tuple[int, ...]  # network output j drives control order[j]
     float32: Float32Network | None = None  # executes in binary32: its rounding is enclosed
 
-    def bounds(self, var_lo: F64, var_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+    def float32_error(self, var_lo: F64, var_hi: F64) -> F64 | None:
+        """The a priori float32 error of the network's outputs over the variable boxes (None
+        for a float64 controller); it bounds the error over every sub-box too."""
+        if self.float32 is None:
+            return None
+        lo, hi = self.normaliser.boxes(var_lo, var_hi)
+        return output_error(self.float32, lo, hi)
+
+    def bounds(
+        self, var_lo: F64, var_hi: F64, *, tight: bool = True, float32_error: F64 | None = None
+    ) -> tuple[F64, F64]:
         """The controls over the variable boxes: the exact network's output bounds, widened
-        by the a priori float32 evaluation error when the controller runs in float32."""
+        by the a priori float32 evaluation error when the controller runs in float32
+        (``float32_error``: one already bounded over boxes containing these)."""
         lo, hi = self.normaliser.boxes(var_lo, var_hi)
         if tight and self.crown is not None:
             y_lo, y_hi = crown_output_bounds(self.crown, lo, hi)
@@ -108,7 +119,7 @@ class MLPPolicy:
             y_lo, y_hi = value_bounds(self.net, lo, hi)
         e_y = None
         if self.float32 is not None:
-            e_y = output_error(self.float32, lo, hi)
+            e_y = output_error(self.float32, lo, hi) if float32_error is None else float32_error
             y_lo, y_hi = down(y_lo - e_y), up(y_hi + e_y)
         y = Interval(y_lo, y_hi)
         if self.squash == "tanh":
