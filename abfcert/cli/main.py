@@ -118,6 +118,29 @@ def cli() -> None:
     """Learn and certify neural almost-barrier functions for path-tracking controllers."""
 
 
+def _check_outputs(
+    candidate: str,
+    output: str | None,
+    transitions: str | None,
+    key: str | None,
+    report_path: str | None,
+    emit_queries: str | None,
+) -> Path:
+    """Every file `check` will write, validated before any work; the certificate's path."""
+    inputs = [candidate, transitions, key]
+    out_path = output_path(
+        output or Path(candidate).with_suffix(".certificate.json"),
+        what="certificate",
+        option="--output",
+        inputs=inputs,
+    )
+    if report_path:
+        output_path(report_path, what="report", option="--report", inputs=inputs, others=[out_path])
+    if emit_queries:
+        output_path(emit_queries, what="queries", option="--emit-queries", inputs=[candidate])
+    return out_path
+
+
 def _load_private_key(key: str | None) -> tuple[object, str]:
     from abfcert import attest
 
@@ -167,7 +190,21 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     "--workers",
     type=click.IntRange(1, 256),
     default=None,
-    help="worker processes [default: all cores]",
+    help="worker processes of the local pool [default: all cores]",
+)
+@click.option(
+    "--scheduler",
+    metavar="tcp://HOST:PORT",
+    default=None,
+    help="run the cells on the Dask cluster of this scheduler (the dask extra; not with --workers)",
+)
+@click.option(
+    "--dask-local",
+    type=click.IntRange(1, 256),
+    metavar="N",
+    default=None,
+    help="run the cells on a local Dask cluster of N single-threaded worker processes "
+    "(the dask extra; not with --workers)",
 )
 @click.option(
     "--epsilon-max",
@@ -225,6 +262,8 @@ def check(
     max_leaves_per_cell: int | None,
     max_leaves: int | None,
     workers: int | None,
+    scheduler: str | None,
+    dask_local: int | None,
     epsilon_max: float | None,
     require: tuple[str, str] | None,
     mode: str | None,
@@ -237,25 +276,17 @@ def check(
 ) -> None:
     """Certify CANDIDATE and write a signed certificate."""
     from abfcert.api import build_settings, check_bytes, sign_and_write
+    from abfcert.cli import engine as engines
     from abfcert.cli.summary import print_summary
     from abfcert.schema import read_bytes
 
-    out_path = output_path(
-        output or Path(candidate).with_suffix(".certificate.json"),
-        what="certificate",
-        option="--output",
-        inputs=[candidate, transitions, key],
+    engines.validate(
+        scheduler=scheduler,
+        dask_local=dask_local,
+        workers=workers,
+        sampled=mode == "sampled" or emit_queries is not None,
     )
-    if report_path:
-        output_path(
-            report_path,
-            what="report",
-            option="--report",
-            inputs=[candidate, transitions, key],
-            others=[out_path],
-        )
-    if emit_queries:
-        output_path(emit_queries, what="queries", option="--emit-queries", inputs=[candidate])
+    out_path = _check_outputs(candidate, output, transitions, key, report_path, emit_queries)
     data = read_bytes(candidate, what="candidate")
     settings = build_settings(
         depth=depth,
@@ -277,13 +308,16 @@ def check(
         )
         return
     private_key, key_desc = _load_private_key(key)
-    result = check_bytes(
-        data,
-        settings,
-        transitions=Path(transitions) if transitions else None,
-        show_progress=not quiet,
-        console=err,
-    )
+    with engines.opened(scheduler, dask_local) as engine:
+        result = check_bytes(
+            data,
+            settings,
+            transitions=Path(transitions) if transitions else None,
+            show_progress=not quiet,
+            console=err,
+            engine=engine,
+        )
+        ran_on = engine.describe() if engine is not None else None
     envelope = sign_and_write(result.statement, private_key, out_path)
     if report_path:
         from abfcert.api import write_report
@@ -295,6 +329,7 @@ def check(
         out,
         signature=f"certificate: {out_path} (signed with {key_desc})"
         + (f"; report: {report_path}" if report_path else ""),
+        engine=ran_on,
     )
     sys.exit(0 if result.predicate.verdict.meets_requirement else 1)
 
