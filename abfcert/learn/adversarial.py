@@ -2,12 +2,22 @@
 
 Round 0 trains the barrier from scratch on ``X_s`` (rollouts) and ``X_u`` (kNN); every round
 then exports the candidate, runs the quick check (the checker's interval algorithm on the cells
-near B = 0, no refinement), takes the uncertified cells' centres as counterexamples, relabels
-them by kNN majority, adds them (safe ones with their transitions) and retrains from the
-current weights. The loop stops when the number of uncertified cells has not decreased for
-``patience`` rounds (or after ``max_rounds``); the round with the smallest per-class ε (plus
-the share of sign failures) is kept and gets one full check (refinement, witness search) at
-the end.
+near B = 0, no refinement; or, the paper's loop, its sampled mode answered by the equations
+driver), takes the uncertified cells' centres as counterexamples, relabels them by kNN
+majority, adds them (safe ones with their transitions) and retrains from the current weights.
+The loop stops when the number of uncertified cells has not decreased for ``patience`` rounds
+(or after ``max_rounds``); the round with the smallest per-class ε (plus the share of sign
+failures) is kept and gets one full check (refinement, witness search) at the end.
+
+Partial observation (a barrier over some of the states, paper §IV-c): the data are
+observations; rollouts record full states; every safe observation that no rollout visited
+(counterexamples, relabelled safe) gets a full state by nearest-neighbour synthesis
+(:mod:`abfcert.learn.synthesis`) before its transitions are simulated; and each round's
+candidate declares the hidden box H chosen from the recorded states near its {B = 0}
+(:mod:`abfcert.learn.hiddenbox`). With ``lie_over_hidden`` the transitions of every safe
+observation are taken from each vertex of a fixed box H instead of the synthesized hidden
+state, so the finite-difference Lie term is trained against the worst case over H (what the
+interval mode proves) rather than the paper's nearest neighbour.
 """
 
 from __future__ import annotations
@@ -25,13 +35,16 @@ from abfcert.errors import InputError
 from abfcert.learn import candidate as cbuild
 from abfcert.learn.barrier import LossWeights, TrainingSet, make_net, train
 from abfcert.learn.export import barrier_block
+from abfcert.learn.hiddenbox import HiddenBoxConfig, choose_box, outside
 from abfcert.learn.instance import KINEMATIC, Instance
 from abfcert.learn.knn import relabel, sample_unsafe
 from abfcert.learn.policy import SPEED_CAP_SHARE, controller, speed_cap_signs, versions
 from abfcert.learn.progress import bar, say
 from abfcert.learn.quickcheck import QuickChecker
+from abfcert.learn.rollouts import Policy
 from abfcert.learn.runfolder import RunFolder
 from abfcert.learn.sampling import SafeConfig, holdout_states, safe_states, successors
+from abfcert.learn.synthesis import Synthesizer
 
 
 @dataclass(frozen=True)
@@ -55,9 +68,22 @@ class BarrierConfig:
     workers: int = 2
     final_depth: int = 2
     speed_check: bool = True
+    # partial observation (ignored when the barrier reads every state)
+    loop_check: str = "interval"  # the quick check of the rounds: interval or sampled
+    hidden_box: HiddenBoxConfig = field(default_factory=HiddenBoxConfig)
+    sampled_constants: tuple[tuple[str, float], ...] = ()
+    lie_over_hidden: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # a fixed H
+    full_states_limit: int = 20_000
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        if not self.partial_fields_used():  # the kinematic row's records stay as they were
+            for k in _PARTIAL_FIELDS:
+                d.pop(k)
+        return d
+
+    def partial_fields_used(self) -> bool:
+        return any(getattr(self, k) != getattr(_DEFAULT, k) for k in _PARTIAL_FIELDS)
 
     @staticmethod
     def from_json(d: dict[str, Any]) -> BarrierConfig:
@@ -66,13 +92,30 @@ class BarrierConfig:
             **{k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("safe").items()}
         )
         w = LossWeights(**d.pop("weights"))
+        if "hidden_box" in d:
+            d["hidden_box"] = HiddenBoxConfig(**d["hidden_box"])
+        if "sampled_constants" in d:
+            d["sampled_constants"] = tuple(tuple(p) for p in d["sampled_constants"])
+        if d.get("lie_over_hidden") is not None:
+            d["lie_over_hidden"] = tuple(tuple(v) for v in d["lie_over_hidden"])
         return BarrierConfig(safe=safe, weights=w, **d)
+
+
+_PARTIAL_FIELDS = (
+    "loop_check",
+    "hidden_box",
+    "sampled_constants",
+    "lie_over_hidden",
+    "full_states_limit",
+)
+_DEFAULT = BarrierConfig()
 
 
 def _face_points(rng: np.random.Generator, instance: Instance, n: int) -> np.ndarray:
     """Uniform points on the faces of the domain (B < 0 there is the enclosure rule)."""
-    x = rng.uniform(instance.lo, instance.hi, size=(n, 3))
-    axis = rng.integers(0, 3, size=n)
+    d = instance.lo.size
+    x = rng.uniform(instance.lo, instance.hi, size=(n, d))
+    axis = rng.integers(0, d, size=n)
     side = rng.integers(0, 2, size=n)
     x[np.arange(n), axis] = np.where(side == 1, instance.hi[axis], instance.lo[axis])
     return x
@@ -80,8 +123,9 @@ def _face_points(rng: np.random.Generator, instance: Instance, n: int) -> np.nda
 
 def _unsafe_box_points(rng: np.random.Generator, instance: Instance, n: int) -> np.ndarray:
     """Uniform points in the two unsafe boxes |d_e| ≥ 2.5 (B < 0 there is separation)."""
-    x = rng.uniform(instance.lo, instance.hi, size=(n, 3))
-    x[:, 0] = rng.uniform(instance.unsafe_d, instance.hi[0], size=n) * rng.choice(
+    x = rng.uniform(instance.lo, instance.hi, size=(n, instance.lo.size))
+    j = instance.dims.index("d_e")
+    x[:, j] = rng.uniform(instance.unsafe_d, instance.hi[j], size=n) * rng.choice(
         [-1.0, 1.0], size=n
     )
     return x
@@ -92,30 +136,65 @@ def sign_boxes(
 ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[tuple[np.ndarray, np.ndarray]]]:
     """The unsafe and initial boxes as full (lo, hi) vectors over the domain."""
     lo, hi = instance.lo, instance.hi
-    right = (np.array([instance.unsafe_d, lo[1], lo[2]]), hi.copy())
-    left = (lo.copy(), np.array([-instance.unsafe_d, hi[1], hi[2]]))
-    return [right, left], [(np.array(instance.initial_lo), np.array(instance.initial_hi))]
+    j = instance.dims.index("d_e")
+    right_lo, left_hi = lo.copy(), hi.copy()
+    right_lo[j], left_hi[j] = instance.unsafe_d, -instance.unsafe_d
+    cols = list(instance.obs_columns)
+    init = (np.array(instance.initial_lo)[cols], np.array(instance.initial_hi)[cols])
+    return [(right_lo, hi.copy()), (lo.copy(), left_hi)], [init]
+
+
+def hidden_vertices(box: tuple[tuple[float, ...], tuple[float, ...]]) -> np.ndarray:
+    """The 2^k vertices of a hidden box (rows)."""
+    lo, hi = np.array(box[0]), np.array(box[1])
+    bits = (np.arange(1 << lo.size)[:, None] >> np.arange(lo.size)[None, :]) & 1
+    return np.where(bits == 1, hi, lo)  # type: ignore[no-any-return]
+
+
+def observed_successors(
+    instance: Instance,
+    pol: Policy,
+    full: np.ndarray,
+    over: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
+) -> np.ndarray:
+    """Successor observations of full states, one per extreme curvature (shape (N, 2, d));
+    with ``over`` (a hidden box), one per curvature and vertex of the box, the hidden part of
+    each state replaced by the vertex (shape (N, 2·2^k, d))."""
+    if over is None or not instance.hidden:
+        return instance.observe(successors(instance, pol, full))
+    parts = []
+    for h in hidden_vertices(over):
+        x = full.copy()
+        x[:, list(instance.hidden_columns)] = h
+        parts.append(instance.observe(successors(instance, pol, x)))
+    return np.concatenate(parts, axis=1)
 
 
 def prepare_data(
     cfg: BarrierConfig, instance: Instance, block: dict[str, Any], rng: np.random.Generator
-) -> tuple[TrainingSet, np.ndarray, dict[str, Any]]:
+) -> tuple[TrainingSet, np.ndarray, dict[str, Any], np.ndarray]:
     """X_s (with successors), X_u by kNN, plus anchors: initial-set states (safe, with
-    successors) and domain-face states (unsafe); and the held-out safe rollout states."""
+    successors) and domain-face states (unsafe); the held-out safe rollout states (full); and
+    the recorded full states of X_s (the nearest-neighbour synthesis' data)."""
     pol = controller(block, instance)
     t0 = time.perf_counter()
     xs, stats = safe_states(rng, instance, pol, cfg.safe)
     t1 = time.perf_counter()
     xu, knn_rounds = sample_unsafe(
-        rng, xs, instance.lo, instance.hi, cfg.n_unsafe, m=cfg.knn_m, k=cfg.knn_k
+        rng, instance.observe(xs), instance.lo, instance.hi, cfg.n_unsafe, m=cfg.knn_m, k=cfg.knn_k
     )
     t2 = time.perf_counter()
-    init = rng.uniform(instance.initial_lo, instance.initial_hi, size=(cfg.anchors, 3))
+    init = rng.uniform(
+        instance.initial_lo, instance.initial_hi, size=(cfg.anchors, instance.n_states)
+    )
     faces = _face_points(rng, instance, cfg.anchors)
     boxes = _unsafe_box_points(rng, instance, cfg.anchors)
     safe = np.concatenate([xs, init])
     ts = TrainingSet(
-        safe, successors(instance, pol, safe), np.concatenate([xu, faces, boxes]), instance.dt
+        instance.observe(safe),
+        observed_successors(instance, pol, safe, cfg.lie_over_hidden),
+        np.concatenate([xu, faces, boxes]),
+        instance.dt,
     )
     holdout, holdout_failed = holdout_states(rng, instance, pol, cfg.safe)
     t3 = time.perf_counter()
@@ -132,7 +211,7 @@ def prepare_data(
         "seconds_knn": round(t2 - t1, 2),
         "seconds_transitions_holdout": round(t3 - t2, 2),
     }
-    return ts, holdout, stats
+    return ts, holdout, stats, xs
 
 
 def _load_net(net: Any, block: dict[str, Any]) -> None:
@@ -154,6 +233,57 @@ class BarrierRun:
     stage_seconds: dict[str, float]
     final: Any  # abfcert.api.Certificate of the final full check (or None)
     prepare_stats: dict[str, Any]
+    final_sampled: Any = None  # the sampled-mode estimate of the same candidate (or None)
+
+
+@dataclass
+class _Builder:
+    """Builds each round's candidate: for a barrier over observed dimensions, with the hidden
+    box H chosen from the recorded states near that round's {B = 0}."""
+
+    cfg: BarrierConfig
+    instance: Instance
+    block: dict[str, Any]
+    holdout: np.ndarray
+    recorded: np.ndarray
+    name: str
+    prov: dict[str, Any]
+
+    def build(self, bblock: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+        inst = self.instance
+        extra: dict[str, Any] = {}
+        info: dict[str, Any] = {}
+        if inst.hidden:
+            hb = choose_box(inst, bblock, self.recorded, self.cfg.hidden_box, self.recorded)
+            if self.cfg.lie_over_hidden is not None:  # the box trained against
+                lo, hi = (np.array(v) for v in self.cfg.lie_over_hidden)
+            else:
+                lo, hi = hb.lo, hb.hi
+            extra = {
+                "hidden": (lo, hi),
+                "full_states": hb.near,
+                "full_states_limit": self.cfg.full_states_limit,
+            }
+            if self.cfg.sampled_constants:
+                extra["sampled_constants"] = dict(self.cfg.sampled_constants)
+            near_h = hb.near[:, list(inst.hidden_columns)]
+            info = {
+                "hidden_box": {"lo": lo.tolist(), "hi": hi.tolist()},
+                "recorded_near_zero_level": int(hb.near.shape[0]),
+                "hidden_outside_share": float(outside(near_h, lo, hi).mean())
+                if near_h.shape[0]
+                else None,
+            }
+        cand = cbuild.build(
+            inst,
+            self.block,
+            bblock,
+            name=self.name,
+            holdout=self.holdout,
+            provenance=self.prov,
+            **extra,
+        )
+        return cand, info
 
 
 def run_barrier(
@@ -173,7 +303,7 @@ def run_barrier(
 
     torch.set_num_threads(1)
     stages: dict[str, float] = {}
-    if cfg.speed_check:
+    if cfg.speed_check and instance.speed in instance.dims:
         caps = speed_cap_signs(block, instance)
         worst = min(caps["accel_positive_at_v_min"], caps["accel_negative_at_v_max"])
         say(
@@ -195,10 +325,11 @@ def run_barrier(
         arr = run.load_arrays("data.npz")
         ts = TrainingSet(arr["safe"], arr["successors"], arr["unsafe"], float(arr["dt"]))
         holdout = arr["holdout"]
+        recorded = arr["recorded"] if "recorded" in arr else arr["safe"]
         prep = old.get("prepare", {})
     else:
         say("sampling: safe rollouts, kNN unsafe states, transitions, held-out rollouts")
-        ts, holdout, prep = prepare_data(cfg, instance, block, rng)
+        ts, holdout, prep, recorded = prepare_data(cfg, instance, block, rng)
         run.write_json(
             "config.json",
             {
@@ -208,15 +339,18 @@ def run_barrier(
                 "command": command,
             },
         )
-        run.save_arrays(
-            "data.npz",
-            safe=ts.safe,
-            successors=ts.successors,
-            unsafe=ts.unsafe,
-            dt=np.array(ts.dt),
-            holdout=holdout,
-        )
+        arrays = {
+            "safe": ts.safe,
+            "successors": ts.successors,
+            "unsafe": ts.unsafe,
+            "dt": np.array(ts.dt),
+            "holdout": holdout,
+        }
+        if instance.hidden:
+            arrays["recorded"] = recorded
+        run.save_arrays("data.npz", **arrays)
     stages["sampling"] = round(time.perf_counter() - t, 2)
+    synth = Synthesizer(instance, recorded)
 
     net = make_net(instance.lo, instance.hi, cfg.hidden, seed=cfg.seed)
     history = run.rounds() if resume else []
@@ -242,6 +376,8 @@ def run_barrier(
             "grid": json.dumps(list(instance.grid)),
         },
     }
+    builder = _Builder(cfg, instance, block, holdout, recorded, name, prov)
+    loop_mode = cfg.loop_check if instance.hidden else "interval"
     best = min(history, key=_rank) if history else None
     best_unc = min((e["uncertified"] for e in history), default=None)
     stale = 0
@@ -258,13 +394,11 @@ def run_barrier(
             steps, lr = (cfg.first_steps, cfg.lr) if r == 0 else (cfg.round_steps, cfg.round_lr)
             loss = train(net, ts, cfg.weights, steps, lr, batch=cfg.batch, seed=cfg.seed + r)
             t1 = time.perf_counter()
-            bblock = barrier_block(net)
-            cand = cbuild.build(
-                instance, block, bblock, name=name, holdout=holdout, provenance=prov
-            )
+            bblock = barrier_block(net, instance.dims)
+            cand, hidden_info = builder.build(bblock)
             data = cbuild.to_bytes(cand)
             run.round_candidate(r).write_bytes(data)
-            q = qc.run(data, bblock)
+            q = qc.run(data, bblock, loop_mode)
             t2 = time.perf_counter()
             entry = {
                 "round": r,
@@ -283,6 +417,9 @@ def run_barrier(
                 "n_unsafe": int(ts.unsafe.shape[0]),
                 "loss": loss,
             }
+            if instance.hidden:
+                entry["loop_check"] = loop_mode
+                entry |= hidden_info
             if r == 0:
                 train_first = t1 - t0
             entry["sign_failures"] = int(
@@ -307,8 +444,11 @@ def run_barrier(
             )
             if not done:
                 new_safe = np.concatenate([cx[lab], pos])
+                full = synth.full(new_safe)
                 ts = ts.add(
-                    new_safe, successors(instance, pol, new_safe), np.concatenate([cx[~lab], neg])
+                    new_safe,
+                    observed_successors(instance, pol, full, cfg.lie_over_hidden),
+                    np.concatenate([cx[~lab], neg]),
                 )
                 run.save_arrays(
                     f"data_round_{r:03d}.npz",
@@ -333,11 +473,18 @@ def run_barrier(
     assert best is not None
     best_r = int(best["round"])
     cand = json.loads(run.round_candidate(best_r).read_text())
-    final = None
+    final = final_sampled = None
     if final_check:
         import abfcert
         from abfcert.api import build_settings
 
+        if instance.hidden and cand["mode"].get("sampled") is not None:
+            from abfcert.learn.quickcheck import sampled_check
+
+            t = time.perf_counter()
+            say(f"sampled-mode estimate of round {best_r} (equations driver)")
+            final_sampled = sampled_check(cbuild.to_bytes(cand), cfg.workers)
+            stages["final_sampled_check"] = round(time.perf_counter() - t, 2)
         t = time.perf_counter()
         say(f"final check of round {best_r} (depth {cfg.final_depth}, {cfg.workers} workers)")
         final = abfcert.check(
@@ -347,14 +494,19 @@ def run_barrier(
         stages["final_check"] = round(time.perf_counter() - t, 2)
         pred = final.predicate
         vv = pred.epsilon.verdict_value
+        notes = f"trainer's own full check (interval mode, depth {cfg.final_depth}); round {best_r} of {len(history) - 1}"
+        if final_sampled is not None:
+            sv = final_sampled.predicate.epsilon.verdict_value
+            sp = "n/a" if sv is None else f"{100.0 * (1.0 - sv):.2f} %"
+            notes += f"; sampled-mode estimate (equations driver): {sp} certified"
         cand["claims"] = {
             "epsilon": vv,
             "certified_percent": None if vv is None else 100.0 * (1.0 - vv),
             "verdict": pred.verdict.klass,
-            "notes": f"trainer's own full check (interval mode, depth {cfg.final_depth}); round {best_r} of {len(history) - 1}",
+            "notes": notes,
         }
     data = cbuild.to_bytes(cand)
-    return BarrierRun(cand, data, best_r, history, stages, final, prep)
+    return BarrierRun(cand, data, best_r, history, stages, final, prep, final_sampled)
 
 
 def _rank(e: dict[str, Any]) -> float:

@@ -1,7 +1,8 @@
 """Stage 3: the barrier network and loss (5) of the paper, in torch.
 
-``B(x) = w₂ · tanh(W₁ (x − c)/r + b₁) + b₂`` (1 × 256 tanh), ``c``, ``r`` the domain's centre
-and half-widths (fixed, exported as the input map). Loss (5), with optional margins ``m``
+``B(x) = w₂ · tanh(W₁ (x − c)/r + b₁) + b₂`` (1 × 256 tanh) over the barrier's (observed)
+dimensions, ``c``, ``r`` the domain's centre and half-widths (fixed, exported as the input
+map). Loss (5), with optional margins ``m``
 (0 gives the paper's loss exactly) and ``φ(z) = max(z, 0)``::
 
     L(θ) = w_s mean_s φ(m_s − B(x_s)) + w_u mean_u φ(m_u + B(x_u))
@@ -37,7 +38,7 @@ def make_net(lo: np.ndarray, hi: np.ndarray, hidden: int = 256, seed: int = 0) -
     import torch
 
     class BarrierNet(torch.nn.Module):
-        """``B`` with fixed input normalisation onto [−1, 1]^3."""
+        """``B`` with fixed input normalisation onto [−1, 1]^d."""
 
         def __init__(self) -> None:
             super().__init__()
@@ -56,7 +57,8 @@ def make_net(lo: np.ndarray, hi: np.ndarray, hidden: int = 256, seed: int = 0) -
 
 @dataclass
 class TrainingSet:
-    """Safe states with their successors (shape (N_s, K, 3)), unsafe states, Δt."""
+    """Safe states with their successors (shape (N_s, K, d)), unsafe states, Δt; all over the
+    barrier's dimensions (observations)."""
 
     safe: np.ndarray
     successors: np.ndarray

@@ -1,4 +1,10 @@
-"""Assemble (and validate) the candidate document the checker certifies."""
+"""Assemble (and validate) the candidate document the checker certifies.
+
+Sample sets are over the barrier's dimensions (held-out states are projected onto them); for
+a barrier over observed dimensions the candidate also carries the hidden-state box H and,
+optionally, recorded full states (the sampled mode's nearest-neighbour synthesis and the
+share of recorded states outside H).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from abfcert.learn.instance import STATES, Instance
+from abfcert.learn.instance import Instance
 
 
 def _timestamp() -> str:
@@ -21,10 +27,10 @@ def _timestamp() -> str:
     return when.strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def _points(x: np.ndarray, limit: int) -> dict[str, Any]:
+def _points(x: np.ndarray, limit: int, dims: tuple[str, ...]) -> dict[str, Any]:
     if x.shape[0] > limit:
         x = x[np.linspace(0, x.shape[0] - 1, limit).astype(np.int64)]
-    return {"dims": list(STATES), "points": [[float(v) for v in row] for row in x]}
+    return {"dims": list(dims), "points": [[float(v) for v in row] for row in x]}
 
 
 def build(
@@ -39,13 +45,39 @@ def build(
     provenance: dict[str, Any] | None = None,
     notes: str = "",
     sample_limit: int = 5000,
+    hidden: tuple[np.ndarray, np.ndarray] | None = None,
+    full_states: np.ndarray | None = None,
+    full_states_limit: int = 20_000,
+    sampled_constants: dict[str, float] | None = None,
 ) -> dict[str, Any]:
-    """The candidate as a dict (validate with :func:`to_bytes`)."""
+    """The candidate as a dict (validate with :func:`to_bytes`). ``holdout`` rows are full
+    states (or already observations), ``unsafe_samples`` observations; ``hidden`` the box H
+    (lo, hi over the instance's hidden states), ``full_states`` recorded full states;
+    ``sampled_constants`` the sampled mode's constants (the candidate then carries them for
+    the paper's estimate beside the interval mode it claims)."""
     samples: dict[str, Any] = {}
+    dims = instance.dims
     if holdout is not None and holdout.size:
-        samples["safe_holdout"] = _points(holdout, sample_limit)
+        obs = instance.observe(holdout) if holdout.shape[1] == instance.n_states else holdout
+        samples["safe_holdout"] = _points(obs, sample_limit, dims)
     if unsafe_samples is not None and unsafe_samples.size:
-        samples["unsafe"] = _points(unsafe_samples, sample_limit)
+        samples["unsafe"] = _points(unsafe_samples, sample_limit, dims)
+    if full_states is not None and full_states.size:
+        samples["full_states"] = _points(full_states, full_states_limit, instance.states)
+    hidden_block = {}
+    if instance.hidden:
+        if hidden is None:
+            raise ValueError("a barrier over observed dimensions needs the hidden box H")
+        hidden_block = {
+            "hidden": {
+                "dims": list(instance.hidden),
+                "lo": [float(v) for v in hidden[0]],
+                "hi": [float(v) for v in hidden[1]],
+            }
+        }
+    mode: dict[str, Any] = {"kind": "interval"}
+    if sampled_constants is not None:
+        mode["sampled"] = dict(sampled_constants)
     prov = {"created_by": "abfcert.learn", "created_at": _timestamp()}
     prov.update(provenance or {})
     return {
@@ -56,9 +88,10 @@ def build(
         "controller": controller,
         "barrier": barrier,
         **instance.sets_block(),
+        **hidden_block,
         "condition": {"kind": "boundary"},
         "loop": {"kind": "continuous"},
-        "mode": {"kind": "interval"},
+        "mode": mode,
         "samples": samples,
         "claims": {"notes": notes},
         "provenance": prov,

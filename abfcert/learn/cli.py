@@ -1,9 +1,9 @@
 """``abfcert train``: the learner's commands (the ``learn`` extra).
 
-* ``abfcert train --system kinematic -o candidate.json`` — everything: policy, data, barrier,
-  adversarial rounds, final check (``--policy P`` reuses a trained policy);
-* ``abfcert train policy --system kinematic -o policy.json`` — stage 1 (SAC);
-* ``abfcert train barrier --system kinematic --policy P -o candidate.json`` — stages 2–5.
+* ``abfcert train --system kinematic|dynamic -o candidate.json`` — everything: policy, data,
+  barrier, adversarial rounds, final check (``--policy P`` reuses a trained policy);
+* ``abfcert train policy --system S -o policy.json`` — stage 1 (SAC);
+* ``abfcert train barrier --system S --policy P -o candidate.json`` — stages 2–5.
 
 Seeds make runs repeatable; run folders (``--run-dir``, default ``runs/<system>-<seed>``)
 keep every round's candidate and a JSON lines log, and ``--resume`` continues one.
@@ -27,7 +27,7 @@ import click  # noqa: E402
 
 from abfcert.errors import InputError  # noqa: E402
 
-SYSTEMS = ("kinematic",)
+SYSTEMS = ("kinematic", "dynamic")
 
 
 def _command() -> str:
@@ -60,30 +60,35 @@ def _system(system: str | None) -> str:
     _need_extra()
     if system not in SYSTEMS:
         raise InputError(
-            f"--system must be one of {', '.join(SYSTEMS)} (the dynamic model and TORCS have their own pipelines)"
+            f"--system must be one of {', '.join(SYSTEMS)} (TORCS has its own pipeline: abfcert torcs)"
         )
     return system
 
 
-def _preset(toy: bool, seed: int, workers: int) -> Any:
+def _preset(toy: bool, seed: int, workers: int, system: str = "kinematic") -> Any:
     from abfcert.learn import presets
 
-    return presets.toy(seed, workers) if toy else presets.full(seed, workers)
+    if toy:
+        return presets.toy(seed, workers, system)
+    return presets.full(seed, workers, system)
 
 
-def _policy_stage(out: Path, steps: int | None, seed: int, toy: bool = False) -> dict[str, Any]:
+def _policy_stage(
+    out: Path, steps: int | None, seed: int, toy: bool = False, system: str = "kinematic"
+) -> dict[str, Any]:
     from abfcert.learn.policy import save_policy, train_policy
     from abfcert.learn.progress import say
 
-    pre = _preset(toy, seed, 1)
+    pre = _preset(toy, seed, 1, system)
     cfg = pre.policy if steps is None else replace(pre.policy, steps=steps)
     block, log = train_policy(cfg, pre.instance)
     save_policy(out, block, log, _command())
     m = log["best_metrics"]
+    inst = pre.instance
     say(
         f"policy: {out} (best at step {log['best_step']}: mean |d_e| {m['mean_abs_d_e']:.3f} m, "
-        f"|θ_e| {m['mean_abs_theta_e']:.4f} rad, |v − 30| {m['mean_abs_dv']:.3f} m/s, failed {m['failed_share']:.1%}; "
-        f"{log['wall_seconds']:.0f} s)"
+        f"|θ_e| {m['mean_abs_theta_e']:.4f} rad, |{inst.speed} − {inst.target_speed:g}| {m['mean_abs_dv']:.3f} m/s, "
+        f"failed {m['failed_share']:.1%}; {log['wall_seconds']:.0f} s)"
     )
     return block
 
@@ -99,21 +104,29 @@ def _barrier_stage(
     final: bool,
     toy: bool = False,
     speed_check: bool = True,
+    system: str = "kinematic",
 ) -> None:
     from abfcert.learn.adversarial import run_barrier
     from abfcert.learn.progress import say
     from abfcert.learn.runfolder import RunFolder
 
-    pre = _preset(toy, seed, workers)
+    pre = _preset(toy, seed, workers, system)
     cfg = pre.barrier
     if rounds is not None:
         cfg = replace(cfg, max_rounds=rounds)
     if not speed_check:
         cfg = replace(cfg, speed_check=False)
-    run = RunFolder(run_dir or Path("runs") / f"kinematic-{seed}")
+    run = RunFolder(run_dir or Path("runs") / f"{system}-{seed}")
     t = time.perf_counter()
     res = run_barrier(
-        cfg, block, run, instance=pre.instance, resume=resume, final_check=final, command=_command()
+        cfg,
+        block,
+        run,
+        instance=pre.instance,
+        resume=resume,
+        final_check=final,
+        command=_command(),
+        name=f"{system}-sac-barrier",
     )
     out.write_bytes(res.data)
     total = time.perf_counter() - t
@@ -132,6 +145,24 @@ def _barrier_stage(
         say(
             f"final check: {p.verdict.evidence} {p.verdict.klass}; "
             f"certified {100 * (1 - (eps or 0)):.2f} % of boundary cells ({per})"
+        )
+        if p.hidden.applies:
+            h = p.hidden
+            share = (
+                "n/a"
+                if h.recorded_outside_share is None
+                else f"{100 * h.recorded_outside_share:.2f} %"
+            )
+            say(
+                f"hidden box H over {', '.join(h.dims)}: invariance {'proved' if h.proved else 'not proved'} "
+                f"({h.failed} of {h.faces_checked} face cells failed); recorded near-boundary states outside H: {share}"
+            )
+    if res.final_sampled is not None:
+        s = res.final_sampled.predicate
+        sv = s.epsilon.verdict_value
+        say(
+            f"sampled-mode estimate (the paper's): {s.verdict.evidence} {s.verdict.klass}; "
+            f"certified {'n/a' if sv is None else f'{100 * (1 - sv):.2f} %'} (worst class)"
         )
 
 
@@ -186,14 +217,14 @@ def train(
         return
     if output is None:
         raise InputError("-o/--output is required")
-    _system(system)
     from abfcert.learn.policy import load_policy
 
+    sysname = _system(system)
     if policy_path:
         block = load_policy(Path(policy_path))
     else:
         pol = Path(output).with_suffix(".policy.json")
-        block = _policy_stage(pol, policy_steps, policy_seed, toy)
+        block = _policy_stage(pol, policy_steps, policy_seed, toy, sysname)
     _barrier_stage(
         block,
         Path(output),
@@ -204,6 +235,7 @@ def train(
         workers,
         True,
         toy,
+        system=sysname,
     )
 
 
@@ -217,8 +249,7 @@ def train(
 @click.option("--toy", is_flag=True, hidden=True, help="toy sizes (tests, smoke runs)")
 def train_policy_cmd(system: str, output: str, steps: int | None, seed: int, toy: bool) -> None:
     """Stage 1: SAC (2×128 ReLU actor); writes the controller block and its training log."""
-    _system(system)
-    _policy_stage(Path(output), steps, seed, toy)
+    _policy_stage(Path(output), steps, seed, toy, _system(system))
 
 
 @train.command("barrier")
@@ -264,7 +295,7 @@ def train_barrier_cmd(
     """Stages 2–5: safe/unsafe data, barrier (loss 5), adversarial rounds, final check."""
     from abfcert.learn.policy import load_policy
 
-    _system(system)
+    sysname = _system(system)
     block = load_policy(Path(policy_path))
     _barrier_stage(
         block,
@@ -277,6 +308,7 @@ def train_barrier_cmd(
         not no_final_check,
         toy,
         not no_speed_check,
+        system=sysname,
     )
 
 

@@ -1,6 +1,7 @@
 """The candidate's MLP controller block evaluated in float64 numpy (rollouts, tests).
 
-Exactly the semantics the checker bounds: network input ``(source − offset)/scale``, layers
+Exactly the semantics the checker bounds: network input ``(source − offset)/scale`` with each
+source a column of the variable table (the states, then the curvature κ), layers
 ``σ(W z + b)`` (W out × in), then ``u_j = low_j + (tanh(y_j) + 1)(high_j − low_j)/2`` and the
 clip to the actuator box.
 """
@@ -12,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from abfcert.learn.instance import STATES
+from abfcert.learn.instance import KAPPA, STATES
 
 _ACT = {
     "relu": lambda z: np.maximum(z, 0.0),
@@ -23,7 +24,7 @@ _ACT = {
 
 @dataclass(frozen=True)
 class Controller:
-    columns: tuple[int, ...]  # state column read by each network input
+    columns: tuple[int, ...]  # variable-table column read by each network input
     offset: np.ndarray
     scale: np.ndarray
     layers: tuple[tuple[np.ndarray, np.ndarray, str], ...]
@@ -35,8 +36,13 @@ class Controller:
 
     @staticmethod
     def from_block(
-        block: dict[str, Any], u_low: np.ndarray, u_high: np.ndarray, controls: tuple[str, ...]
+        block: dict[str, Any],
+        u_low: np.ndarray,
+        u_high: np.ndarray,
+        controls: tuple[str, ...],
+        variables: tuple[str, ...] = (*STATES, KAPPA),
     ) -> Controller:
+        """``variables``: the variable table's columns (the states, then κ)."""
         inputs = block["inputs"]
         layers = tuple(
             (
@@ -48,7 +54,7 @@ class Controller:
         )
         out = block["output"]
         return Controller(
-            tuple(STATES.index(m["source"]) for m in inputs),
+            tuple(variables.index(m["source"]) for m in inputs),
             np.array([m.get("offset", 0.0) for m in inputs], dtype=np.float64),
             np.array([m.get("scale", 1.0) for m in inputs], dtype=np.float64),
             layers,
@@ -59,17 +65,26 @@ class Controller:
             np.asarray(u_high, dtype=np.float64),
         )
 
-    def raw(self, x: np.ndarray) -> np.ndarray:
+    def raw(self, x: np.ndarray, kappa: np.ndarray | None = None) -> np.ndarray:
         """Squashed network outputs in network order, before saturation."""
-        z = (np.atleast_2d(x)[:, list(self.columns)] - self.offset) / self.scale
+        var = np.atleast_2d(x)
+        if max(self.columns) >= var.shape[1]:  # the network reads κ: append its column
+            if kappa is None:
+                raise ValueError("this controller reads the curvature: pass kappa")
+            k = np.broadcast_to(
+                np.asarray(kappa, dtype=np.float64).reshape(-1, 1), (var.shape[0], 1)
+            )
+            var = np.concatenate([var, k], axis=1)
+        z = (var[:, list(self.columns)] - self.offset) / self.scale
         for w, b, act in self.layers:
             z = _ACT[act](z @ w.T + b)
         return self.low + (np.tanh(z) + 1.0) * (0.5 * (self.high - self.low))  # type: ignore[no-any-return]
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
+    def __call__(self, x: np.ndarray, kappa: np.ndarray | None = None) -> np.ndarray:
         """Controls in the model's order, saturated to the actuator box; rows of ``x`` are
-        states ``(d_e, θ_e, v)``."""
-        y = self.raw(x)
+        full states, ``kappa`` the current curvature per row (needed only by networks that
+        read it)."""
+        y = self.raw(x, kappa)
         u = np.empty_like(y)
         u[:, list(self.order)] = y
         return np.clip(u, self.u_low, self.u_high)  # type: ignore[no-any-return]

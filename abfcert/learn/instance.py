@@ -1,9 +1,26 @@
-"""The fixed kinematic instance (issue 4): one place that says what is being certified.
+"""The fixed instances: one description of each certified closed loop, read by the environment,
+the sampler, the trainer, the exporter and the candidate builder.
 
-Kinematic bicycle, L = 2.9 m; domain d_e ∈ [−3, 3] m, θ_e ∈ [−1, 1] rad, v ∈ [24, 36] m/s on a
-150 × 150 × 33 grid; κ ∈ [−0.01, 0.01] 1/m a disturbance the policy does not observe; controls
+An :class:`Instance` names a built-in model with its parameters, its states and which of them
+the barrier reads (the *observed* dimensions; the others are *hidden*), the barrier's domain
+and grid over the observed dimensions, the full-state box outside of which the environment
+terminates, the controls and the curvature interval, the unsafe and initial sets, the policy's
+inputs, the target speed and the integrator step. Changing any of it changes the problem.
+
+:data:`KINEMATIC` (issue 4; the dataclass defaults): kinematic bicycle, L = 2.9 m; domain
+d_e ∈ [−3, 3] m, θ_e ∈ [−1, 1] rad, v ∈ [24, 36] m/s on a 150 × 150 × 33 grid, all states
+observed; κ ∈ [−0.01, 0.01] 1/m a disturbance the policy does not observe; controls
 a ∈ [−3, 3] m/s², δ ∈ [−0.5, 0.5] rad; unsafe |d_e| ≥ 2.5 m; initial set
 [−1, 1] × [−0.2, 0.2] × [28, 32]; target speed 30 m/s; RK4 at 0.01 s.
+
+:data:`DYNAMIC` (issue 11): dynamic bicycle with lateral slip (L = 4.35 m, m = 1600 kg,
+I_z = 7500 kg m², l_f = l_r = 2.175 m, c_f = c_r = 2·10⁴ N/rad), state (d_e, θ_e, v_x, v_y, r);
+the barrier reads (d_e, θ_e) on [−3, 3] × [−1, 1] with a 150 × 150 grid, (v_x, v_y, r) are
+hidden; the environment terminates off the road (|d_e| ≥ 2.5), off the observed domain or when
+v_x leaves [6, 14] m/s (the slip angles are singular at v_x = 0); κ ∈ [−0.02, 0.02] 1/m; the
+same controls; initial set d_e ∈ [−1, 1], θ_e ∈ [−0.2, 0.2] with v_x ∈ [9, 11],
+v_y ∈ [−0.2, 0.2], r ∈ [−0.1, 0.1]; the policy observes (d_e, θ_e, v_x − 10, v_y, r) and the
+current curvature κ (the same κ that f reads, held over each step); RK4 at 0.01 s.
 """
 
 from __future__ import annotations
@@ -17,29 +34,85 @@ from abfcert.systems.models import ModelSpec, get_model
 
 STATES = ("d_e", "theta_e", "v")
 CONTROLS = ("a", "delta")
+KAPPA = "kappa"
 
 
 @dataclass(frozen=True)
 class Instance:
-    """Everything fixed about the certified closed loop (changing it changes the problem)."""
+    """Everything fixed about the certified closed loop (defaults: the kinematic row)."""
 
-    wheelbase: float = 2.9
-    domain_lo: tuple[float, float, float] = (-3.0, -1.0, 24.0)
-    domain_hi: tuple[float, float, float] = (3.0, 1.0, 36.0)
-    grid: tuple[int, int, int] = (150, 150, 33)
+    name: str = "kinematic"
+    model_name: str = "kinematic_bicycle"
+    parameters: tuple[tuple[str, float], ...] = (("L", 2.9),)
+    states: tuple[str, ...] = STATES
+    units: tuple[str, ...] = ("m", "rad", "m/s")
+    dims: tuple[str, ...] = STATES  # the barrier's (observed) dimensions, in state order
+    domain_lo: tuple[float, ...] = (-3.0, -1.0, 24.0)
+    domain_hi: tuple[float, ...] = (3.0, 1.0, 36.0)
+    grid: tuple[int, ...] = (150, 150, 33)
+    # the full-state box the environment terminates outside of (None: the domain itself,
+    # which needs every state observed)
+    bounds_lo: tuple[float, ...] | None = None
+    bounds_hi: tuple[float, ...] | None = None
     kappa: tuple[float, float] = (-0.01, 0.01)
     accel: tuple[float, float] = (-3.0, 3.0)
     steer: tuple[float, float] = (-0.5, 0.5)
     unsafe_d: float = 2.5
-    initial_lo: tuple[float, float, float] = (-1.0, -0.2, 28.0)
-    initial_hi: tuple[float, float, float] = (1.0, 0.2, 32.0)
+    initial_lo: tuple[float, ...] = (-1.0, -0.2, 28.0)  # over all states
+    initial_hi: tuple[float, ...] = (1.0, 0.2, 32.0)
     target_speed: float = 30.0
+    speed: str = "v"  # the longitudinal speed state (the policy reads it minus the target)
     dt: float = 0.01
-    train_speed: tuple[float, float] = (25.0, 35.0)
+    policy_inputs: tuple[str, ...] = STATES  # states, or "kappa" for the current curvature
 
     def model(self) -> ModelSpec:
-        return get_model("kinematic_bicycle", {"L": self.wheelbase})
+        return get_model(self.model_name, dict(self.parameters))
 
+    # ---------------------------------------------------------------- dimensions
+    @property
+    def n_states(self) -> int:
+        return len(self.states)
+
+    @property
+    def obs_columns(self) -> tuple[int, ...]:
+        """Column of each observed (barrier) dimension in the state vector."""
+        return tuple(self.states.index(d) for d in self.dims)
+
+    @property
+    def hidden(self) -> tuple[str, ...]:
+        """States the barrier does not read (in state order)."""
+        return tuple(s for s in self.states if s not in self.dims)
+
+    @property
+    def hidden_columns(self) -> tuple[int, ...]:
+        return tuple(self.states.index(h) for h in self.hidden)
+
+    @property
+    def speed_column(self) -> int:
+        return self.states.index(self.speed)
+
+    @property
+    def d_column(self) -> int:
+        return self.states.index("d_e")
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        """What a controller may read: the states, then the curvature."""
+        return (*self.states, KAPPA)
+
+    @property
+    def reads_kappa(self) -> bool:
+        return KAPPA in self.policy_inputs
+
+    def policy_offsets(self) -> tuple[float, ...]:
+        """The offset subtracted from each policy input (the target speed from the speed)."""
+        return tuple(self.target_speed if s == self.speed else 0.0 for s in self.policy_inputs)
+
+    def observe(self, x: np.ndarray) -> np.ndarray:
+        """The barrier's view of full states: their observed columns."""
+        return x[..., list(self.obs_columns)]  # type: ignore[no-any-return]
+
+    # ---------------------------------------------------------------- boxes
     @property
     def action_low(self) -> np.ndarray:
         """Action vector order is the model's control order ``(a, delta)``."""
@@ -51,23 +124,47 @@ class Instance:
 
     @property
     def lo(self) -> np.ndarray:
+        """The barrier's domain (observed dimensions)."""
         return np.array(self.domain_lo)
 
     @property
     def hi(self) -> np.ndarray:
         return np.array(self.domain_hi)
 
+    @property
+    def state_lo(self) -> np.ndarray:
+        """The full-state box (the domain when every state is observed)."""
+        return np.array(self.domain_lo if self.bounds_lo is None else self.bounds_lo)
+
+    @property
+    def state_hi(self) -> np.ndarray:
+        return np.array(self.domain_hi if self.bounds_hi is None else self.bounds_hi)
+
     def in_domain(self, x: np.ndarray) -> np.ndarray:
-        """Rows of ``x`` inside the closed domain."""
-        return np.all((x >= self.lo) & (x <= self.hi), axis=-1)  # type: ignore[no-any-return]
+        """Rows of full states ``x`` inside the closed full-state box."""
+        return np.all((x >= self.state_lo) & (x <= self.state_hi), axis=-1)  # type: ignore[no-any-return]
 
     def unsafe(self, x: np.ndarray) -> np.ndarray:
         """Rows with ``|d_e| ≥ 2.5`` (the two unsafe boxes)."""
-        return np.abs(x[..., 0]) >= self.unsafe_d  # type: ignore[no-any-return]
+        return np.abs(x[..., self.d_column]) >= self.unsafe_d  # type: ignore[no-any-return]
 
+    def arc_rate(self, x: np.ndarray, kappa: np.ndarray) -> np.ndarray:
+        """ṡ, the speed of the vehicle's projection on the path (rows of full states)."""
+        from abfcert.learn.tracks import arc_rate
+
+        v_y = x[:, self.states.index("v_y")] if "v_y" in self.states else None
+        return arc_rate(x[:, 0], x[:, 1], x[:, self.speed_column], kappa, v_y)
+
+    # ---------------------------------------------------------------- candidate blocks
     def system_block(self) -> dict[str, Any]:
         """The candidate's system: the exact built-in equations and parameters, embedded."""
         m = self.model()
+        seen = (
+            "path curvature; the policy reads this same κ (the curvature at its position, held "
+            "over each step)"
+            if self.reads_kappa
+            else "path curvature (not observed by the policy)"
+        )
         return {
             "model": m.name,
             "states": list(m.states),
@@ -77,24 +174,26 @@ class Instance:
             ],
             "disturbances": [
                 {
-                    "name": "kappa",
+                    "name": KAPPA,
                     "lo": self.kappa[0],
                     "hi": self.kappa[1],
                     "unit": "1/m",
-                    "description": "path curvature (not observed by the policy)",
+                    "description": seen,
                 }
             ],
             "parameters": dict(m.parameters),
             "equations": dict(m.equations),
-            "units": {"d_e": "m", "theta_e": "rad", "v": "m/s"},
+            "units": dict(zip(self.states, self.units, strict=True)),
         }
 
     def sets_block(self) -> dict[str, Any]:
-        """Domain, grid, unsafe and initial boxes of the candidate."""
-        d_lo, d_hi = self.domain_lo[0], self.domain_hi[0]
+        """Domain, grid, unsafe and initial boxes of the candidate (observed dimensions)."""
+        d = self.dims.index("d_e")
+        d_lo, d_hi = self.domain_lo[d], self.domain_hi[d]
+        cols = list(self.obs_columns)
         return {
             "domain": {
-                "dims": list(STATES),
+                "dims": list(self.dims),
                 "lo": list(self.domain_lo),
                 "hi": list(self.domain_hi),
             },
@@ -104,9 +203,44 @@ class Instance:
                 {"dims": ["d_e"], "lo": [d_lo], "hi": [-self.unsafe_d]},
             ],
             "initial": [
-                {"dims": list(STATES), "lo": list(self.initial_lo), "hi": list(self.initial_hi)}
+                {
+                    "dims": list(self.dims),
+                    "lo": [self.initial_lo[c] for c in cols],
+                    "hi": [self.initial_hi[c] for c in cols],
+                }
             ],
         }
 
 
 KINEMATIC = Instance()
+
+DYNAMIC = Instance(
+    name="dynamic",
+    model_name="dynamic_bicycle",
+    parameters=(
+        ("L", 4.35),
+        ("m", 1600.0),
+        ("I_z", 7500.0),
+        ("l_f", 2.175),
+        ("l_r", 2.175),
+        ("c_f", 2e4),
+        ("c_r", 2e4),
+    ),
+    states=("d_e", "theta_e", "v_x", "v_y", "r"),
+    units=("m", "rad", "m/s", "m/s", "rad/s"),
+    dims=("d_e", "theta_e"),
+    domain_lo=(-3.0, -1.0),
+    domain_hi=(3.0, 1.0),
+    grid=(150, 150),
+    # v_y and r are not bounded by the problem (the issue terminates on d_e and v_x only)
+    bounds_lo=(-3.0, -1.0, 6.0, -np.inf, -np.inf),
+    bounds_hi=(3.0, 1.0, 14.0, np.inf, np.inf),
+    kappa=(-0.02, 0.02),
+    initial_lo=(-1.0, -0.2, 9.0, -0.2, -0.1),
+    initial_hi=(1.0, 0.2, 11.0, 0.2, 0.1),
+    target_speed=10.0,
+    speed="v_x",
+    policy_inputs=("d_e", "theta_e", "v_x", "v_y", "r", KAPPA),
+)
+
+INSTANCES = {"kinematic": KINEMATIC, "dynamic": DYNAMIC}

@@ -1,4 +1,4 @@
-"""Stage 1: the SAC policy (stable-baselines3, 2×128 ReLU actor) on the kinematic env.
+"""Stage 1: the SAC policy (stable-baselines3, 2×128 ReLU actor) on the instance's env.
 
 Every ``eval_every`` steps the deterministic actor is exported to the candidate's controller
 block and evaluated on a fixed set of vectorised rollouts (same loop as the env); the best
@@ -42,12 +42,14 @@ class PolicyConfig:
     gamma: float = 0.995
     net_arch: tuple[int, ...] = (128, 128)
     max_steps: int = 500
-    init_low: tuple[float, float, float] = (-1.5, -0.3, 25.0)
-    init_high: tuple[float, float, float] = (1.5, 0.3, 35.0)
+    init_low: tuple[float, ...] = (-1.5, -0.3, 25.0)
+    init_high: tuple[float, ...] = (1.5, 0.3, 35.0)
 
 
 def controller(block: dict[str, Any], instance: Instance = KINEMATIC) -> Controller:
-    return Controller.from_block(block, instance.action_low, instance.action_high, CONTROLS)
+    return Controller.from_block(
+        block, instance.action_low, instance.action_high, CONTROLS, instance.variables
+    )
 
 
 def evaluate(
@@ -56,7 +58,7 @@ def evaluate(
     """Tracking quality on a fixed set of rollouts from the training distribution."""
     rng = np.random.default_rng(seed)
     n = cfg.eval_episodes
-    x0 = rng.uniform(cfg.init_low, cfg.init_high, size=(n, 3))
+    x0 = rng.uniform(cfg.init_low, cfg.init_high, size=(n, instance.n_states))
     r = rollout(
         instance,
         controller(block, instance),
@@ -67,16 +69,25 @@ def evaluate(
     late = r.states[cfg.eval_steps // 2 :]
     rate = np.abs(np.diff(r.actions, axis=0)).mean(axis=(0, 1))
     caps = speed_cap_signs(block, instance)
-    return {
+    out = {
         "failed_share": float(r.failed.mean()),
         "mean_abs_d_e": float(np.abs(late[..., 0]).mean()),
         "mean_abs_theta_e": float(np.abs(late[..., 1]).mean()),
-        "mean_abs_dv": float(np.abs(late[..., 2] - instance.target_speed).mean()),
+        "mean_abs_dv": float(
+            np.abs(late[..., instance.speed_column] - instance.target_speed).mean()
+        ),
         "mean_abs_da": float(rate[0]),
         "mean_abs_ddelta": float(rate[1]),
         "max_abs_d_e": float(np.abs(r.states[..., 0]).max()),
         **caps,
     }
+    for h in instance.hidden:  # the hidden states' spread (what the hidden box must hold)
+        if h != instance.speed:
+            col = r.states[..., instance.states.index(h)][r.alive]
+            out[f"max_abs_{h}"] = float(np.abs(col).max())
+    if instance.hidden:
+        out["max_abs_delta"] = float(np.abs(r.actions[..., 1]).max())
+    return out
 
 
 def score(m: dict[str, float]) -> tuple[float, bool, float]:
@@ -94,16 +105,20 @@ def speed_cap_signs(
     theta_range: tuple[float, float] = (-0.35, 0.35),
     n: int = 101,
 ) -> dict[str, float]:
-    """Shares of a grid on the speed-cap planes v = v_min and v = v_max of the domain where
-    the learned acceleration points back into the domain (a > 0 at v_min, a < 0 at v_max),
-    over the (d_e, θ_e) footprint of the safe rollouts' initial states (where the barrier's
-    speed caps lie): without it no barrier can close in v."""
+    """Shares of a grid on the speed-cap planes v = v_min and v = v_max of the full-state box
+    where the learned acceleration points back into it (a > 0 at v_min, a < 0 at v_max), over
+    the (d_e, θ_e) footprint of the safe rollouts' initial states (where the barrier's speed
+    caps lie; other states and κ at 0): without it no barrier (and no hidden box over the
+    speed) can close in v."""
     d, th = np.meshgrid(np.linspace(*d_range, n), np.linspace(*theta_range, n), indexing="ij")
-    pts = np.stack([d.ravel(), th.ravel(), np.zeros(d.size)], axis=1)
+    pts = np.zeros((d.size, instance.n_states))
+    pts[:, 0], pts[:, 1] = d.ravel(), th.ravel()
     c = controller(block, instance)
     lo, hi = pts.copy(), pts.copy()
-    lo[:, 2], hi[:, 2] = instance.domain_lo[2], instance.domain_hi[2]
-    a_lo, a_hi = c(lo)[:, 0], c(hi)[:, 0]
+    v = instance.speed_column
+    lo[:, v], hi[:, v] = instance.state_lo[v], instance.state_hi[v]
+    k = np.zeros(d.size)
+    a_lo, a_hi = c(lo, k)[:, 0], c(hi, k)[:, 0]
     return {
         "accel_positive_at_v_min": float(np.mean(a_lo > 0)),
         "accel_negative_at_v_max": float(np.mean(a_hi < 0)),
@@ -123,12 +138,12 @@ def train_policy(
     ``checkpoints`` (a folder), every evaluated controller block is kept there."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from abfcert.learn.env import KinematicPathTrackingEnv
+    from abfcert.learn.env import ENV_IDS, make_env
     from abfcert.learn.export import controller_block
     from abfcert.learn.sac import make_sac
 
-    env = KinematicPathTrackingEnv(
-        instance=instance, init_low=cfg.init_low, init_high=cfg.init_high, max_steps=cfg.max_steps
+    env = make_env(
+        instance, init_low=cfg.init_low, init_high=cfg.init_high, max_steps=cfg.max_steps
     )
     model = make_sac(env, cfg)
     history: list[dict[str, Any]] = []
@@ -141,7 +156,7 @@ def train_policy(
             def _on_step(self) -> bool:
                 b.advance()
                 if self.num_timesteps % cfg.eval_every == 0:
-                    block = controller_block(self.model, instance.target_speed)
+                    block = controller_block(self.model, instance.target_speed, instance)
                     m = evaluate(block, instance, cfg)
                     entry = {
                         "step": self.num_timesteps,
@@ -157,7 +172,8 @@ def train_policy(
                     if not best or score(m) > score(best["metrics"]):
                         best.update(block=block, metrics=m, step=self.num_timesteps)
                     msg = (
-                        f"step {self.num_timesteps}: |d_e| {m['mean_abs_d_e']:.3f} m, |v − 30| {m['mean_abs_dv']:.2f} m/s, "
+                        f"step {self.num_timesteps}: |d_e| {m['mean_abs_d_e']:.3f} m, "
+                        f"|{instance.speed} − {instance.target_speed:g}| {m['mean_abs_dv']:.2f} m/s, "
                         f"failed {m['failed_share']:.0%}, speed caps "
                         f"{m['accel_positive_at_v_min']:.0%}/{m['accel_negative_at_v_max']:.0%}, "
                         f"best @ {best['step']} ({entry['wall_seconds']:.0f} s)"
@@ -169,13 +185,13 @@ def train_policy(
 
         model.learn(total_timesteps=cfg.steps, callback=Evaluate())
     if not best:
-        block = controller_block(model, instance.target_speed)
+        block = controller_block(model, instance.target_speed, instance)
         best.update(block=block, metrics=evaluate(block, instance, cfg), step=cfg.steps)
     log = {
         "config": {**asdict(cfg), "net_arch": list(cfg.net_arch)},
         "reward": asdict(env.reward),
         "env": {
-            "id": "abfcert/KinematicPathTracking-v0",
+            "id": ENV_IDS[instance.name],
             "dt": instance.dt,
             "max_steps": cfg.max_steps,
         },

@@ -1,14 +1,30 @@
-"""Configurations: ``full`` is the issue's instance at the paper's sizes (N_s = N_u = 10,000,
-742,500 cells); ``toy`` is the same pipeline at sizes that run in seconds (tests, smoke runs)."""
+"""Configurations per system: ``full`` is the issue's instance at the paper's sizes (kinematic:
+N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u = 20,000, 22,500 cells); ``toy`` is the
+same pipeline at sizes that run in seconds (tests, smoke runs)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from abfcert.learn.adversarial import BarrierConfig
-from abfcert.learn.instance import KINEMATIC, Instance
+from abfcert.learn.hiddenbox import HiddenBoxConfig
+from abfcert.learn.instance import DYNAMIC, KINEMATIC, Instance
 from abfcert.learn.policy import PolicyConfig
 from abfcert.learn.sampling import SafeConfig
+
+SYSTEMS = ("kinematic", "dynamic")
+
+# The sampled mode's constants for the dynamic row (paper §V-a; the checker compares L with
+# the largest |J f| in the transitions and flags an excess): Δt = the env step; δ for the
+# Jacobian samples; L ≥ ‖ẍ‖ over the observed dimensions (|d/dt(v_x sin θ_e + v_y cos θ_e)|
+# and |ṙ − d/dt(κ v_x cos θ_e …)| stay below ~10 on the safe set); K bounds the second
+# derivatives of the observed f (|∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 14).
+DYNAMIC_SAMPLED = (
+    ("dt", 0.01),
+    ("jacobian_step", 0.001),
+    ("accel_bound", 10.0),
+    ("second_order_bound", 15.0),
+)
 
 
 @dataclass(frozen=True)
@@ -18,11 +34,15 @@ class Preset:
     barrier: BarrierConfig
 
 
-def full(seed: int = 0, workers: int = 2) -> Preset:
+def full(seed: int = 0, workers: int = 2, system: str = "kinematic") -> Preset:
+    if system == "dynamic":
+        return _dynamic_full(seed, workers)
     return Preset(KINEMATIC, PolicyConfig(seed=seed), BarrierConfig(seed=seed, workers=workers))
 
 
-def toy(seed: int = 0, workers: int = 1) -> Preset:
+def toy(seed: int = 0, workers: int = 1, system: str = "kinematic") -> Preset:
+    if system == "dynamic":
+        return _dynamic_toy(seed, workers)
     return Preset(
         Instance(grid=(30, 30, 8)),
         PolicyConfig(
@@ -51,5 +71,53 @@ def toy(seed: int = 0, workers: int = 1) -> Preset:
             workers=workers,
             final_depth=1,
             speed_check=False,
+        ),
+    )
+
+
+DYNAMIC_INIT = ((-1.5, -0.3, 8.0, -0.3, -0.15), (1.5, 0.3, 12.0, 0.3, 0.15))
+
+
+def _dynamic_full(seed: int, workers: int) -> Preset:
+    return Preset(
+        DYNAMIC,
+        PolicyConfig(seed=seed, init_low=DYNAMIC_INIT[0], init_high=DYNAMIC_INIT[1]),
+        BarrierConfig(
+            seed=seed,
+            safe=SafeConfig(
+                n_safe=20_000,
+                trajectories=1500,
+                steps=400,
+                stride=2,
+                bins=150,
+                per_bin=3,
+                init_low=(-1.6, -0.35, 8.0, -0.3, -0.15),
+                init_high=(1.6, 0.35, 12.0, 0.3, 0.15),
+            ),
+            n_unsafe=20_000,
+            workers=workers,
+            speed_check=False,
+            loop_check="sampled",
+            hidden_box=HiddenBoxConfig(),
+            sampled_constants=DYNAMIC_SAMPLED,
+        ),
+    )
+
+
+def _dynamic_toy(seed: int, workers: int) -> Preset:
+    pre = toy(seed, workers)
+    return Preset(
+        replace(DYNAMIC, grid=(40, 40)),
+        replace(pre.policy, init_low=DYNAMIC_INIT[0], init_high=DYNAMIC_INIT[1]),
+        replace(
+            pre.barrier,
+            safe=replace(
+                pre.barrier.safe,
+                init_low=(-1.4, -0.3, 9.0, -0.2, -0.1),
+                init_high=(1.4, 0.3, 11.0, 0.2, 0.1),
+                bins=40,
+            ),
+            loop_check="sampled",
+            sampled_constants=DYNAMIC_SAMPLED,
         ),
     )

@@ -1,8 +1,11 @@
 """The adversarial loop's quick check, through the checker's public API.
 
-``abfcert.check(candidate, settings=build_settings(depth=0, near_boundary_only=True))``: the
-interval algorithm without refinement or witness search, so only the cells near B = 0 do real
-work. Counterexamples are :func:`abfcert.check.run.uncertified_points` (the centres of the
+Interval mode: ``abfcert.check(candidate, settings=build_settings(depth=0,
+near_boundary_only=True))``, the interval algorithm without refinement or witness search, so
+only the cells near B = 0 do real work. Sampled mode (the paper's loop): the checker writes its
+queries (boundary cells, hidden states synthesized from the candidate's recorded full states),
+the equations driver answers them, and :func:`abfcert.check.sampled.check_sampled` estimates.
+Counterexamples are :func:`abfcert.check.run.uncertified_points` (the centres of the
 uncertified cells). Cells whose sign of B is prescribed — the unsafe boxes and the cells
 touching ∂D (B < 0, separation and enclosure), the initial box (B ≥ 0) — are screened in float
 at their centres and the suspects bounded soundly with the checker's own value bounds; the
@@ -51,9 +54,32 @@ class QuickResult:
     enclosure_failed: int = 0
     must_be_unsafe: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
     must_be_safe: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    mode: str = "interval"
 
 
 Boxes = list[tuple[np.ndarray, np.ndarray]]
+
+
+def sampled_check(data: bytes, workers: int = 1, substeps: int = 2) -> Any:
+    """The paper's sampled mode on a candidate that carries its constants: the checker's
+    queries, answered by the built-in equations driver (RK4 × ``substeps``, control held), then
+    the estimate (an :class:`abfcert.api.Certificate`)."""
+    import tempfile
+    from pathlib import Path
+
+    import abfcert
+    from abfcert.api import build_settings
+    from abfcert.check.sampled import emit_queries
+    from abfcert.drivers.equations import answer
+
+    with tempfile.TemporaryDirectory() as d:
+        q = Path(d) / "queries.json"
+        emit_queries(data, q)
+        t = Path(d) / "transitions.json"
+        t.write_text(answer(data, q.read_bytes(), substeps=substeps).model_dump_json())
+        return abfcert.check(
+            data, settings=build_settings(mode="sampled", workers=workers), transitions=t
+        )
 
 
 class QuickChecker:
@@ -67,11 +93,13 @@ class QuickChecker:
         *,
         workers: int = 2,
         safety: float = 2.0,
+        substeps: int = 2,
     ) -> None:
         from abfcert.check.grid import Grid
 
         self.grid = Grid.build(list(lo), list(hi), list(cells))
         self.workers = workers
+        self.substeps = substeps
         self.safety = safety
         empty = (np.empty((0, lo.size)), np.empty((0, lo.size)))
         self._neg: tuple[np.ndarray, np.ndarray] = empty
@@ -108,15 +136,19 @@ class QuickChecker:
             out.append(x[k[fails]])
         return out[0], out[1]
 
-    def run(self, data: bytes, barrier: dict[str, Any]) -> QuickResult:
+    def run(self, data: bytes, barrier: dict[str, Any], mode: str = "interval") -> QuickResult:
         import abfcert
         from abfcert.api import build_settings
         from abfcert.check.run import uncertified_points
 
         t0 = time.perf_counter()
-        cert = abfcert.check(
-            data, settings=build_settings(depth=0, near_boundary_only=True, workers=self.workers)
-        )
+        if mode == "sampled":
+            cert = sampled_check(data, self.workers, self.substeps)
+        else:
+            cert = abfcert.check(
+                data,
+                settings=build_settings(depth=0, near_boundary_only=True, workers=self.workers),
+            )
         p = cert.predicate
         neg, pos = self.sign_failures(cert.result.problem, barrier)
         return QuickResult(
@@ -132,6 +164,7 @@ class QuickChecker:
             enclosure_failed=p.enclosure.failed,
             must_be_unsafe=neg,
             must_be_safe=pos,
+            mode=mode,
         )
 
     def __enter__(self) -> QuickChecker:

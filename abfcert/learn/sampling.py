@@ -1,8 +1,11 @@
 """Stage 2: safe states from rollouts with randomised initial states (paper §IV-a), their
 black-box transitions, and held-out safe rollouts from the initial set.
 
-A rollout counts only if it never fails (unsafe or out of the domain): every state it visits
-is then safe. States are taken every ``stride`` steps and ``N_s`` of them drawn at random.
+A rollout counts only if it never fails (unsafe or out of the full-state box): every state it
+visits is then safe. States are taken every ``stride`` steps, thinned to an even cover of the
+visited set in the barrier's (observed) dimensions, and ``N_s`` of them drawn at random; they
+are *full* states (with the hidden ones, when the barrier reads only some states: the
+recorded states of the paper's nearest-neighbour synthesis, §IV-c).
 Each safe state gets one successor per extreme curvature (κ_min, κ_max, held over one env
 step): f is monotone in κ, so the finite-difference Lie derivative's worst case over the κ
 interval is one of the two.
@@ -28,8 +31,8 @@ class SafeConfig:
     stride: int = 2
     bins: int = 64
     per_bin: int = 5
-    init_low: tuple[float, float, float] = (-1.4, -0.3, 26.0)
-    init_high: tuple[float, float, float] = (1.4, 0.3, 34.0)
+    init_low: tuple[float, ...] = (-1.4, -0.3, 26.0)
+    init_high: tuple[float, ...] = (1.4, 0.3, 34.0)
     holdout_trajectories: int = 200
     holdout_steps: int = 500
     holdout_stride: int = 10
@@ -38,17 +41,19 @@ class SafeConfig:
 def safe_states(
     rng: np.random.Generator, instance: Instance, policy: Policy, cfg: SafeConfig
 ) -> tuple[np.ndarray, dict[str, float]]:
-    """``N_s`` states visited by non-failing rollouts from uniform initial states."""
+    """``N_s`` full states visited by non-failing rollouts from uniform initial states."""
     n = cfg.trajectories
-    x0 = rng.uniform(cfg.init_low, cfg.init_high, size=(n, 3))
+    x0 = rng.uniform(cfg.init_low, cfg.init_high, size=(n, instance.n_states))
     r = rollout(instance, policy, x0, cfg.steps, tracks=random_tracks(rng, n, instance.kappa))
     ok = ~r.failed
-    pool = r.states[:: cfg.stride][:, ok].reshape(-1, 3)
+    pool = r.states[:: cfg.stride][:, ok].reshape(-1, instance.n_states)
     if pool.shape[0] == 0:
         raise InputError(
             f"every one of {n} safe-state rollouts failed: the policy does not keep the car on the road"
         )
-    thin = thin_uniform(rng, pool, instance.lo, instance.hi, cfg.bins, cfg.per_bin)
+    thin = thin_uniform(
+        rng, pool, instance.lo, instance.hi, cfg.bins, cfg.per_bin, instance.obs_columns
+    )
     # a weak policy (toy runs) may leave fewer than N_s states: then all of them are used
     pick = rng.choice(thin.shape[0], size=min(cfg.n_safe, thin.shape[0]), replace=False)
     stats = {
@@ -61,13 +66,21 @@ def safe_states(
 
 
 def thin_uniform(
-    rng: np.random.Generator, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, bins: int, per_bin: int
+    rng: np.random.Generator,
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    bins: int,
+    per_bin: int,
+    columns: tuple[int, ...] | None = None,
 ) -> np.ndarray:
-    """At most ``per_bin`` random points of ``x`` per cell of a ``bins``³ grid over the
-    domain: rollouts linger near the target, so their states are thinned to an even cover of
-    the visited set (otherwise kNN labels its sparse outer layers unsafe)."""
-    k = np.clip(((x - lo) / (hi - lo) * bins).astype(np.int64), 0, bins - 1)
-    key = np.ravel_multi_index(tuple(k.T), (bins,) * x.shape[1])
+    """At most ``per_bin`` random rows of ``x`` per cell of a ``bins``^d grid over the box
+    ``[lo, hi]`` of the ``columns`` (default all; d their number): rollouts linger near the
+    target, so their states are thinned to an even cover of the visited set (otherwise kNN
+    labels its sparse outer layers unsafe)."""
+    z = x if columns is None else x[:, list(columns)]
+    k = np.clip(((z - lo) / (hi - lo) * bins).astype(np.int64), 0, bins - 1)
+    key = np.ravel_multi_index(tuple(k.T), (bins,) * z.shape[1])
     order = rng.permutation(x.shape[0])
     key = key[order]
     srt = np.argsort(key, kind="stable")
@@ -78,17 +91,17 @@ def thin_uniform(
 
 
 def successors(instance: Instance, policy: Policy, x: np.ndarray) -> np.ndarray:
-    """One env step from each row under κ_min and under κ_max: shape (N, 2, 3)."""
+    """One env step from each full state under κ_min and under κ_max: shape (N, 2, n)."""
     return np.stack([one_step(instance, policy, x, k) for k in instance.kappa], axis=1)
 
 
 def holdout_states(
     rng: np.random.Generator, instance: Instance, policy: Policy, cfg: SafeConfig
 ) -> tuple[np.ndarray, float]:
-    """States of rollouts started uniformly in the initial set (random tracks), every
+    """Full states of rollouts started uniformly in the initial set (random tracks), every
     ``holdout_stride`` steps; returns them and the share of failed rollouts."""
     n = cfg.holdout_trajectories
-    x0 = rng.uniform(instance.initial_lo, instance.initial_hi, size=(n, 3))
+    x0 = rng.uniform(instance.initial_lo, instance.initial_hi, size=(n, instance.n_states))
     r = rollout(
         instance, policy, x0, cfg.holdout_steps, tracks=random_tracks(rng, n, instance.kappa)
     )

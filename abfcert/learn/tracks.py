@@ -48,6 +48,15 @@ def random_tracks(
     return Tracks(breaks, curv)
 
 
-def arc_rate(d_e: np.ndarray, theta_e: np.ndarray, v: np.ndarray, kappa: np.ndarray) -> np.ndarray:
-    """ṡ = v cos θ_e / (1 − κ d_e): the speed of the vehicle's projection on the path."""
-    return v * np.cos(theta_e) / (1.0 - kappa * d_e)  # type: ignore[no-any-return]
+def arc_rate(
+    d_e: np.ndarray,
+    theta_e: np.ndarray,
+    v: np.ndarray,
+    kappa: np.ndarray,
+    v_y: np.ndarray | None = None,
+) -> np.ndarray:
+    """The speed of the vehicle's projection on the path: ṡ = v cos θ_e / (1 − κ d_e)
+    (kinematic), ṡ = (v_x cos θ_e − v_y sin θ_e) / (1 − κ d_e) with a lateral speed v_y."""
+    if v_y is None:
+        return v * np.cos(theta_e) / (1.0 - kappa * d_e)  # type: ignore[no-any-return]
+    return (v * np.cos(theta_e) - v_y * np.sin(theta_e)) / (1.0 - kappa * d_e)  # type: ignore[no-any-return]

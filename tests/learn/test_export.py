@@ -88,3 +88,46 @@ def test_barrier_export_is_the_torch_network() -> None:
     with torch.no_grad():
         ref = net(torch.tensor(x, dtype=torch.float64).float()).double().numpy()
     assert np.max(np.abs(b - ref)) < 1e-5
+
+
+def test_dynamic_controller_reads_the_hidden_states_and_the_curvature_exactly() -> None:
+    """The dynamic policy's block (inputs d_e, θ_e, v_x − 10, v_y, r, κ) is SB3's actor as the
+    checker evaluates it, κ read from the disturbance column."""
+    from abfcert.learn.env import DynamicPathTrackingEnv
+    from abfcert.learn.instance import DYNAMIC
+
+    torch.set_num_threads(1)
+    m = sb3.SAC(
+        "MlpPolicy",
+        DynamicPathTrackingEnv(),
+        seed=4,
+        policy_kwargs={"net_arch": [128, 128], "activation_fn": torch.nn.ReLU},
+        device="cpu",
+    )
+    with torch.no_grad():
+        m.policy.actor.mu.weight.mul_(8.0)
+    block = controller_block(m, 10.0, DYNAMIC)
+    assert [i["source"] for i in block["inputs"]] == list(DYNAMIC.policy_inputs)
+    net = make_net(DYNAMIC.lo, DYNAMIC.hi, hidden=8)
+    cand = cbuild.build(
+        DYNAMIC, block, barrier_block(net, DYNAMIC.dims), hidden=([6.0, -1, -1], [14.0, 1, 1])
+    )
+    rng = np.random.default_rng(5)
+    x = rng.uniform([-3, -1, 6, -1, -1], [3, 1, 14, 1, 1], size=(3000, 5))
+    k = rng.uniform(-0.02, 0.02, size=3000)
+    ref = sb3_actions_float64(m, x, 10.0, k, DYNAMIC)
+
+    from abfcert.check.problem import compile_candidate
+    from abfcert.schema import load_candidate
+
+    p = compile_candidate(load_candidate(cbuild.to_bytes(cand)))
+    var = np.zeros((x.shape[0], len(p.variables)))
+    var[:, : len(p.states)] = x
+    var[:, p.disturbance_columns[0]] = k
+    got = np.clip(p.policy.points(var), p.control_lo, p.control_hi)
+    assert np.max(np.abs(got - ref)) <= 1e-9
+    assert np.max(np.abs(controller(block, DYNAMIC)(x, k[:, None]) - ref)) <= 1e-9
+    assert ref.std(axis=0).min() > 0.05
+    obs = np.concatenate([x - [0, 0, 10.0, 0, 0], k[:, None]], axis=1).astype(np.float32)
+    pred, _ = m.predict(obs[:200], deterministic=True)
+    assert np.max(np.abs(pred - ref[:200])) < 1e-4

@@ -123,5 +123,5 @@ def test_cli_all_in_one(tmp_path: Path) -> None:
 
 
 def test_cli_refuses_unknown_system_in_one_line() -> None:
-    r = CliRunner().invoke(cli, ["train", "--system", "dynamic", "-o", "x.json"])
+    r = CliRunner().invoke(cli, ["train", "--system", "torcs", "-o", "x.json"])
     assert r.exit_code == 2 and "Traceback" not in r.output
