@@ -66,6 +66,40 @@ def hidden_case(h_rate: str = "-h") -> dict[str, Any]:
     )
 
 
+def partial_observation(invariant: bool = True, cells: int = 40) -> dict[str, Any]:
+    """Path tracking's shape in miniature: observed (x, y), hidden (w, r) ∈ H = [−1, 1]²
+    feeding the observed flow, the observed errors feeding the hidden flow back.
+
+    ẋ = −x + 0.1w, ẏ = −y + 0.1r; B = 1 − x² − y² over (x, y) only. On B = 0,
+    L_f B = 2(x² + y²) − 0.2(xw + yr) ≥ 2 − 0.2√2 > 0 for every h ∈ H: a barrier.
+    Invariant H: ẇ = −2w + 0.5x, ṙ = −2r + 0.5y; on a face (w = ±1) ẇ = ∓2 + 0.5x points in
+    wherever |x| < 4 (all of D). Not invariant: ẇ = −w + 0.5x + 0.8r; on w = 1 it is
+    −1 + 0.5x + 0.8r = 0.3 > 0 at x = 1, r = 1, a point of {B ≥ 0} × H: the flow truly leaves
+    H — but only where the *other* hidden state r > 0.59 (with r at H's centre it points in)."""
+    hidden_rates = (
+        {"w": "-2*w + 0.5*x", "r": "-2*r + 0.5*y"}
+        if invariant
+        else {"w": "-w + 0.5*x + 0.8*r", "r": "-2*r + 0.5*y"}
+    )
+    return custom_candidate(
+        equations={"x": "-x + 0.1*w", "y": "-y + 0.1*r", **hidden_rates},
+        states=["x", "y", "w", "r"],
+        dims=["x", "y"],
+        barrier=quadratic_barrier(["x", "y"]),
+        domain=([-2.0, -2.0], [2.0, 2.0]),
+        cells=[cells, cells],
+        unsafe=[{"dims": ["x"], "lo": [1.5], "hi": [2.0]}],
+        initial=[{"dims": ["x", "y"], "lo": [-0.2, -0.2], "hi": [0.2, 0.2]}],
+        hidden={"dims": ["w", "r"], "lo": [-1.0, -1.0], "hi": [1.0, 1.0]},
+        samples={
+            "full_states": {
+                "dims": ["x", "y", "w", "r"],
+                "points": [[1.0, 0.0, 0.5, 0.0], [0.0, -1.0, 0.0, 1.5]],
+            }
+        },
+    )
+
+
 def open_safe_set() -> dict[str, Any]:
     """B = 1 − x² does not depend on y: {B ≥ 0} reaches y = ±2, the domain boundary."""
     return custom_candidate(

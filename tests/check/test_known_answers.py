@@ -11,6 +11,7 @@ from cases import (
     kinematic_stanley,
     leaking_arc,
     open_safe_set,
+    partial_observation,
     rotation,
     run,
     stable,
@@ -98,6 +99,33 @@ def hidden_ok() -> bool:
 
 def test_e_hidden_box_invariance_decides_the_evidence() -> None:
     assert hidden_ok()
+
+
+def partial_observation_ok() -> bool:
+    good = run(partial_observation(invariant=True)).predicate
+    bad = run(partial_observation(invariant=False)).predicate
+    return (
+        good.hidden.proved is True
+        and good.hidden.failed == 0
+        and good.hidden.faces_checked > 0
+        and (good.verdict.evidence, good.verdict.klass) == ("proved", "barrier")
+        and good.counts.uncertified == 0
+        # the same barrier, now conditional: H is named as the assumption, with the share of
+        # recorded states outside it (one of the two)
+        and bad.hidden.proved is False
+        and bad.hidden.failed > 0
+        and (bad.verdict.evidence, bad.verdict.klass) == ("conditional", "barrier")
+        and bad.hidden.recorded_outside_share == 0.5
+        and bad.hidden.assumption is not None
+        and "50.00 % of recorded states lie outside H" in bad.hidden.assumption
+        and not bad.verdict.meets_requirement
+    )
+
+
+def test_h_partial_observation_hidden_box_invariant_or_not() -> None:
+    """Two hidden states feeding the observed errors: the same barrier is a proved barrier
+    when H is invariant and a conditional one (naming H) when the flow leaves H."""
+    assert partial_observation_ok()
 
 
 def enclosure_ok() -> bool:

@@ -45,6 +45,28 @@ def test_dropped_hidden_dimension_is_caught(monkeypatch: pytest.MonkeyPatch) -> 
     assert not ka.hidden_controller_ok()
 
 
+def test_hidden_faces_with_the_other_hidden_states_fixed_are_caught(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A face proof that fixes the other hidden states to H's centre (instead of their whole
+    interval) misses the outflow at w = 1, which needs r > 0.59."""
+    import abfcert.check.hidden as hidden
+
+    assert ka.partial_observation_ok()
+    real = hidden.variable_boxes
+
+    def centred(p, lo, hi):  # type: ignore[no-untyped-def]
+        v_lo, v_hi = real(p, lo, hi)
+        for c in p.hidden_columns:
+            m = 0.5 * (p.var_lo[c] + p.var_hi[c])
+            v_lo[:, c] = m
+            v_hi[:, c] = m
+        return v_lo, v_hi
+
+    monkeypatch.setattr(hidden, "variable_boxes", centred)
+    assert not ka.partial_observation_ok()
+
+
 def test_dropped_enclosure_check_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
     assert ka.enclosure_ok()
     monkeypatch.setattr(
