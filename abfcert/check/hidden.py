@@ -48,21 +48,38 @@ def _face_margin(p: Problem, lo: F64, hi: F64, k: int, upper: bool, tight: bool)
     return map_fixed_batches(rows, [lo, hi])[0]
 
 
-def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> HiddenResult:
-    if not p.hidden:
-        return HiddenResult(True, 0, 0)
+@dataclass(frozen=True)
+class FaceResult:
+    """One face of H: the hidden state, which end, and the cells where inflow failed."""
+
+    dim: str
+    upper: bool
+    cells: int
+    failed: np.ndarray  # indices into the checked cells
+
+
+def face_results(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> list[FaceResult]:
+    """The inflow proof on every face of H, over the given base cells (bisected up to the
+    configured depth)."""
     base_lo, base_hi = grid.boxes(cells)
-    faces = 0
-    failed = 0
+    out = []
     for k in range(len(p.hidden)):
         for upper in (False, True):
 
             def inward(a: F64, b: F64, k: int = k, upper: bool = upper) -> tuple[np.ndarray, None]:
                 return np.asarray(_face_margin(p, a, b, k, upper, s.tight) > 0), None
 
-            faces += cells.size
-            failed += prove_by_bisection(base_lo, base_hi, inward, depth=s.depth).failed.size
-    return HiddenResult(failed == 0, faces, failed)
+            failed = prove_by_bisection(base_lo, base_hi, inward, depth=s.depth).failed
+            out.append(FaceResult(p.hidden[k], upper, int(cells.size), failed))
+    return out
+
+
+def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> HiddenResult:
+    if not p.hidden:
+        return HiddenResult(True, 0, 0)
+    faces = face_results(p, grid, s, cells)
+    failed = sum(f.failed.size for f in faces)
+    return HiddenResult(failed == 0, sum(f.cells for f in faces), failed)
 
 
 def recorded_outside_share(
