@@ -8,6 +8,8 @@ per-cell decisions and needs no candidate.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from abfcert.report.drawing import (
@@ -25,6 +27,7 @@ from abfcert.report.plotting import Figure, new_figure, styled, to_data_uri
 
 PLANE = Plane(0, 1, {})
 SURFACE_SAMPLES = 60
+MAX_TRAJECTORIES = 50
 
 
 def _surface(fig: object, sc: Scene, b: Evaluator) -> None:
@@ -49,8 +52,12 @@ def _surface(fig: object, sc: Scene, b: Evaluator) -> None:
     ax.set_title("B over the domain (zero level set on the floor)")
 
 
-def barrier_figure(sc: Scene, b: Evaluator) -> Figure:
-    """Surface and contour of B (needs the candidate)."""
+TRAJECTORY_COLOUR = "#2e8b57"
+
+
+def barrier_figure(sc: Scene, b: Evaluator, trajectories: Sequence[np.ndarray] = ()) -> Figure:
+    """Surface and contour of B (needs the candidate), recorded trajectories over the level
+    sets."""
     with styled():
         fig = new_figure(13.0, 5.0, right=2.9, left=0.2)
         _surface(fig, sc, b)
@@ -62,6 +69,15 @@ def barrier_figure(sc: Scene, b: Evaluator) -> Figure:
         ax.contour(s.x, s.y, s.z, levels=levels, colors="#555555", linewidths=0.3)
         fig.colorbar(cf, ax=ax, label="B", shrink=0.85, pad=0.03)
         draw_boxes(ax, sc, PLANE)
+        for i, t in enumerate(trajectories[:MAX_TRAJECTORIES]):
+            ax.plot(
+                t[:, 0],
+                t[:, 1],
+                color=TRAJECTORY_COLOUR,
+                linewidth=0.7,
+                alpha=0.8,
+                label="recorded trajectories" if i == 0 else None,
+            )
         drawn = draw_zero_set(ax, sc, PLANE, b)
         draw_regions(ax, sc, PLANE)
         frame(ax, sc, PLANE, "Level sets of B; zero level by certification")
@@ -84,8 +100,13 @@ def barrier_figure(sc: Scene, b: Evaluator) -> Figure:
         caption=(
             "Left: B as a surface, its zero-level set on the floor. Right: level sets of B with "
             "the zero level solid blue where every touched cell is certified and dashed red where "
-            "it is leaking; leaking regions are outlined and numbered R1, R2, … as in the table. "
-            "B is evaluated at plotting points in float64 (a picture, not a bound); the colours "
+            "it is leaking; leaking regions are outlined and numbered R1, R2, … as in the table"
+            + (
+                "; green: the candidate's recorded closed-loop trajectories. "
+                if len(trajectories)
+                else ". "
+            )
+            + "B is evaluated at plotting points in float64 (a picture, not a bound); the colours "
             "come from the certificate's cell decisions."
         ),
         alt="Surface and contour plots of B, its zero level set coloured by certification.",

@@ -97,10 +97,10 @@ def build_context(
         check_candidate_matches(pred, candidate, candidate_sha256)
     words = view.Words(head.sampled)
     sc = build_scene(pred, candidate)
-    figures: list[Figure] = barrier_figures(sc)
-    lie = lie_figure(pred)
     trajs = [*(candidate.samples.trajectories if candidate else []), *trajectories]
     pts, names, skipped = usable(trajs, tuple(pred.grid.dims))
+    figures: list[Figure] = barrier_figures(sc, pts)
+    lie = lie_figure(pred)
     traj_fig = trajectory_figure(sc, pts, names) if pts else None
     mon_fig = monitor_figure(sc, monitor) if monitor is not None else None
     return {
