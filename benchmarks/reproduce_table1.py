@@ -1,8 +1,9 @@
-"""Table 1 of the paper, kinematic row: our pipeline beside the paper's numbers.
+"""Table 1 of the paper, kinematic or dynamic row: our pipeline beside the paper's numbers.
 
 Runs the barrier pipeline (kNN sampling, barrier training, adversarial rounds, final check) on
-the shipped policy (``certificates/kinematic/policy.json``; ``--train-policy`` retrains it),
-at the paper's sizes (N_s = N_u = 10,000, 742,500 cells), then:
+the shipped policy (``certificates/<system>/policy.json``; ``--train-policy`` retrains it),
+at the paper's sizes (kinematic: N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u =
+20,000, 22,500 cells over (d_e, θ_e)), then:
 
 * the certified share in interval mode (sound) per orientation class, the verdict, the
   held-out safe rollout share inside {B ≥ 0} and the safe set's volume share;
@@ -12,8 +13,13 @@ at the paper's sizes (N_s = N_u = 10,000, 742,500 cells), then:
   worst-case and random curvature, every exit from {B ≥ 0} located and matched against the
   uncertified leaves.
 
+For the dynamic row (partial observation) also: the sampled-mode and interval-mode certified
+shares and verdicts of the same candidate, its hidden box H, whether H was proved invariant,
+and the share of the recorded states near {B = 0} outside H; the closed loop then starts with
+hidden states drawn from H.
+
 ``--candidate C`` skips training and measures an existing candidate (e.g. the shipped one).
-Prints our row beside the paper's and writes ``benchmarks/results/table1_kinematic.json``.
+Prints our row beside the paper's and writes ``benchmarks/results/table1_<system>.json``.
 Timings depend on the machine's load, which is recorded (1-minute load average).
 """
 
@@ -34,16 +40,26 @@ from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "benchmarks" / "results" / "table1_kinematic.json"
-POLICY = ROOT / "certificates" / "kinematic" / "policy.json"
-PAPER = {
-    "N_s": 10000,
-    "N_u": 10000,
-    "grid_cells": 742500,
-    "seconds_per_round": 61.50,
-    "rounds": 50,
-    "certified_percent": 99.05,
-    "mode": "sampled (estimate)",
+RESULTS = ROOT / "benchmarks" / "results"
+PAPERS = {
+    "kinematic": {
+        "N_s": 10000,
+        "N_u": 10000,
+        "grid_cells": 742500,
+        "seconds_per_round": 61.50,
+        "rounds": 50,
+        "certified_percent": 99.05,
+        "mode": "sampled (estimate)",
+    },
+    "dynamic": {
+        "N_s": 20000,
+        "N_u": 20000,
+        "grid_cells": 22500,
+        "seconds_per_round": 51.20,
+        "rounds": 440,
+        "certified_percent": 86.4,
+        "mode": "sampled (estimate)",
+    },
 }
 SAMPLED_CONSTANTS = {
     "dt": 0.01,
@@ -58,14 +74,20 @@ def _load() -> float:
 
 
 def _sampled(data: bytes, workers: int) -> dict[str, Any]:
-    """The paper's sampled mode on a copy of the candidate (mode switched, same networks)."""
+    """The paper's sampled mode on a copy of the candidate (mode switched, same networks; a
+    candidate that carries its own sampled constants keeps them)."""
     from abfcert.api import build_settings
     from abfcert.check.sampled import check_sampled, emit_queries
     from abfcert.drivers.equations import answer
 
     cand = json.loads(data)
-    cand["mode"] = {"kind": "sampled", "sampled": SAMPLED_CONSTANTS}
-    sdata = json.dumps(cand).encode()
+    own = cand["mode"].get("sampled")
+    constants = own if own is not None else SAMPLED_CONSTANTS
+    if own is None:
+        cand["mode"] = {"kind": "sampled", "sampled": SAMPLED_CONSTANTS}
+        sdata = json.dumps(cand).encode()
+    else:  # the candidate itself, byte for byte (its certificate names its hash)
+        sdata = data
     t = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
         q = Path(d) / "queries.json"
@@ -79,19 +101,27 @@ def _sampled(data: bytes, workers: int) -> dict[str, Any]:
         "certified_percent": None if p.epsilon.cells is None else 100 * (1 - p.epsilon.cells),
         "epsilon_per_class": {c.dim: c.epsilon for c in p.epsilon.per_class},
         "verdict": f"{p.verdict.evidence} {p.verdict.klass}",
-        "constants": SAMPLED_CONSTANTS,
+        "constants": constants,
         "seconds": round(time.perf_counter() - t, 1),
+        "cells_without_data": None if p.sampled is None else p.sampled.cells_without_data,
+        "constant_checks": []
+        if p.sampled is None
+        else [c.model_dump(mode="json") for c in p.sampled.constant_checks],
     }
 
 
-def _consistency(cand: dict[str, Any], result: Any, n: int) -> dict[str, Any]:
+def _consistency(
+    cand: dict[str, Any], result: Any, n: int, system: str = "kinematic"
+) -> dict[str, Any]:
     from abfcert.learn.consistency import check_consistency
-    from abfcert.learn.instance import KINEMATIC
+    from abfcert.learn.instance import INSTANCES
 
     out = {}
     for mode in ("worst", "random"):
         t = time.perf_counter()
-        c = check_consistency(cand, result, KINEMATIC, n=n, duration=5.0, dt=0.005, mode=mode)
+        c = check_consistency(
+            cand, result, INSTANCES[system], n=n, duration=5.0, dt=0.005, mode=mode
+        )
         s = c.summary()
         s["seconds"] = round(time.perf_counter() - t, 1)
         out[mode] = s
@@ -100,13 +130,13 @@ def _consistency(cand: dict[str, Any], result: Any, n: int) -> dict[str, Any]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--system", choices=["kinematic"], default="kinematic")
-    ap.add_argument("--policy", type=Path, default=POLICY)
+    ap.add_argument("--system", choices=["kinematic", "dynamic"], default="kinematic")
+    ap.add_argument("--policy", type=Path, default=None, help="[certificates/<system>/policy.json]")
     ap.add_argument("--train-policy", action="store_true", help="retrain the SAC policy first")
     ap.add_argument(
         "--candidate", type=Path, default=None, help="measure this candidate (no training)"
     )
-    ap.add_argument("--run-dir", type=Path, default=ROOT / "runs" / "table1-kinematic")
+    ap.add_argument("--run-dir", type=Path, default=None, help="[runs/table1-<system>]")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rounds", type=int, default=None)
@@ -115,8 +145,14 @@ def main() -> None:
     ap.add_argument(
         "--write-candidate", type=Path, default=None, help="also write the trained candidate here"
     )
-    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument(
+        "--out", type=Path, default=None, help="[benchmarks/results/table1_<system>.json]"
+    )
     args = ap.parse_args()
+    system = args.system
+    args.policy = args.policy or ROOT / "certificates" / system / "policy.json"
+    args.run_dir = args.run_dir or ROOT / "runs" / f"table1-{system}"
+    args.out = args.out or RESULTS / f"table1_{system}.json"
 
     import abfcert
     from abfcert.api import build_settings
@@ -127,12 +163,18 @@ def main() -> None:
 
     res: dict[str, Any] = {"system": args.system, "load_average_1min_start": _load()}
     stages: dict[str, float] = {}
-    pre = presets.full(args.seed, args.workers)
+    pre = presets.full(args.seed, args.workers, system)
+    final_sampled = None
     if args.candidate is None:
         if args.train_policy:
             t = time.perf_counter()
             block, log = train_policy(pre.policy, pre.instance)
-            save_policy(args.policy, block, log, "benchmarks/reproduce_table1.py --train-policy")
+            save_policy(
+                args.policy,
+                block,
+                log,
+                f"benchmarks/reproduce_table1.py --system {system} --train-policy",
+            )
             stages["policy"] = round(time.perf_counter() - t, 1)
             res["policy"] = {"trained": True, "path": str(args.policy)}
         else:
@@ -150,12 +192,18 @@ def main() -> None:
         for f in run.path.glob("*"):
             f.unlink()
         t = time.perf_counter()
+        kw = {} if system == "kinematic" else {"name": f"{system}-sac-barrier"}
         br = run_barrier(
-            cfg, block, run, command="benchmarks/reproduce_table1.py --system kinematic"
+            cfg,
+            block,
+            run,
+            instance=pre.instance,
+            command=f"benchmarks/reproduce_table1.py --system {system}",
+            **kw,
         )
         pipeline = time.perf_counter() - t
         stages.update(br.stage_seconds)
-        data, cand, final = br.data, br.candidate, br.final
+        data, cand, final, final_sampled = br.data, br.candidate, br.final, br.final_sampled
         if args.write_candidate:
             args.write_candidate.write_bytes(data)
         rounds = [e for e in br.rounds if e["round"] >= 1]
@@ -236,9 +284,12 @@ def main() -> None:
         t = time.perf_counter()
         res["sampled"] = _sampled(data, args.workers)
         stages["sampled_check"] = round(time.perf_counter() - t, 1)
+    if pre.instance.hidden:
+        res |= _partial_observation(pre.instance, cand, p, res.get("sampled"))
     t = time.perf_counter()
-    res["closed_loop"] = _consistency(cand, final.result, args.trajectories)
+    res["closed_loop"] = _consistency(cand, final.result, args.trajectories, system)
     stages["closed_loop"] = round(time.perf_counter() - t, 1)
+    _ = final_sampled
     res["stage_seconds"] = stages
     res["total_seconds"] = round(
         sum(v for k, v in stages.items() if k not in ("sampled_check", "closed_loop")), 1
@@ -247,27 +298,65 @@ def main() -> None:
     res["machine"] = (
         f"{platform.machine()}, {os.cpu_count()} cpus, python {platform.python_version()}"
     )
-    res["paper"] = PAPER
+    res["paper"] = PAPERS[system]
     _print(res)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=1, allow_nan=False) + "\n")
     print(f"wrote {args.out}")
 
 
+def _partial_observation(
+    instance: Any, cand: dict[str, Any], p: Any, sampled: dict[str, Any] | None
+) -> dict[str, Any]:
+    """The dynamic row's extra keys: both modes side by side, the hidden box and its proof,
+    and the share of the recorded states near {B = 0} outside H (recomputed from the
+    candidate's recorded states and barrier, as the learner chose H)."""
+    import numpy as np
+
+    from abfcert.learn.hiddenbox import HiddenBoxConfig, near_zero_level, outside
+
+    h = p.hidden
+    full = np.array(cand["samples"]["full_states"]["points"])
+    near = near_zero_level(instance, cand["barrier"], full, HiddenBoxConfig().band)
+    cols = list(instance.hidden_columns)
+    lo, hi = np.array(cand["hidden"]["lo"]), np.array(cand["hidden"]["hi"])
+    eps = p.epsilon.cells
+    return {
+        "certified_percent_interval": None if eps is None else round(100 * (1 - eps), 4),
+        "verdict_interval": f"{p.verdict.evidence} {p.verdict.klass}",
+        "certified_percent_sampled": None if sampled is None else sampled["certified_percent"],
+        "verdict_sampled": None if sampled is None else sampled["verdict"],
+        "hidden_box": {"dims": list(h.dims), "lo": list(lo), "hi": list(hi)},
+        "hidden_invariance": {
+            "proved": h.proved,
+            "faces_checked": h.faces_checked,
+            "failed": h.failed,
+            "assumption": h.assumption,
+        },
+        "hidden_outside_share": float(outside(near[:, cols], lo, hi).mean())
+        if near.shape[0]
+        else None,
+        "hidden_recorded_near_zero_level": int(near.shape[0]),
+        "hidden_outside_share_all_recorded": h.recorded_outside_share,
+    }
+
+
 def _print(r: dict[str, Any]) -> None:
     def f(x: Any, fmt: str = "{}") -> str:
         return "–" if x is None else fmt.format(x)
 
+    paper = PAPERS[r["system"]]
+
     rows = [
-        ("N_s", PAPER["N_s"], r["N_s"]),
-        ("N_u", PAPER["N_u"], r["N_u"]),
-        ("# of grid cells", PAPER["grid_cells"], r["grid_cells"]),
-        ("time per training round (s)", PAPER["seconds_per_round"], r.get("seconds_per_round")),
-        ("# of retraining rounds", PAPER["rounds"], r.get("rounds")),
-        ("certified % (1 − ε)", PAPER["certified_percent"], r["certified_percent"]),
-        ("mode", PAPER["mode"], f"{r['mode']} (sound), depth {r['depth']}"),
+        ("N_s", paper["N_s"], r["N_s"]),
+        ("N_u", paper["N_u"], r["N_u"]),
+        ("# of grid cells", paper["grid_cells"], r["grid_cells"]),
+        ("time per training round (s)", paper["seconds_per_round"], r.get("seconds_per_round")),
+        ("# of retraining rounds", paper["rounds"], r.get("rounds")),
+        ("certified % (1 − ε)", paper["certified_percent"], r["certified_percent"]),
+        ("mode", paper["mode"], f"{r['mode']} (sound), depth {r['depth']}"),
     ]
-    print(f"{'Kinematic':32s} {'paper':>22s} {'abfcert':>28s}")
+    print(f"{r['system'].capitalize():32s} {'paper':>22s} {'abfcert':>28s}")
     for name, a, b in rows:
         print(f"{name:32s} {f(a):>22s} {f(b):>28s}")
     print(
@@ -278,6 +367,23 @@ def _print(r: dict[str, Any]) -> None:
         s = r["sampled"]
         print(
             f"{'sampled-mode certified %':32s} {'':>22s} {f(s['certified_percent'], '{:.3f}'):>28s}"
+        )
+    if "hidden_box" in r:
+        hb = r["hidden_box"]
+        box = ", ".join(
+            f"{d} [{a:.3g}, {b:.3g}]"
+            for d, a, b in zip(hb["dims"], hb["lo"], hb["hi"], strict=True)
+        )
+        print(
+            f"{'interval-mode certified %':32s} {'':>22s} {f(r['certified_percent_interval']):>28s}"
+        )
+        print(
+            f"{'verdict (interval, sampled)':32s} {'':>22s} {r['verdict_interval'] + ', ' + str(r['verdict_sampled']):>28s}"
+        )
+        print(f"hidden box H: {box}; invariance proved: {r['hidden_invariance']['proved']}")
+        share = r["hidden_outside_share"]
+        print(
+            f"recorded states near B = 0 outside H: {f(share if share is None else 100 * share, '{:.2f}')} %"
         )
     print(
         f"{'held-out safe states in B ≥ 0 %':32s} {'':>22s} {f(r['safe_holdout_inside_percent']):>28s}"

@@ -74,6 +74,13 @@ class BarrierConfig:
     sampled_constants: tuple[tuple[str, float], ...] = ()
     lie_over_hidden: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # a fixed H
     full_states_limit: int = 20_000
+    lie_on_counterexamples: bool = False  # the Lie term on every counterexample (barrier.py)
+    # more recorded full states for the synthesis (not safe states): non-failing rollouts
+    # from this box, every ``safe.stride`` steps, thinned to ``synthesis_per_bin`` per bin
+    synthesis_rollouts: int = 0
+    synthesis_init: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    synthesis_per_bin: int = 2
+    trajectories: int = 0  # closed-loop rollouts from the initial set recorded in the candidate
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -96,8 +103,9 @@ class BarrierConfig:
             d["hidden_box"] = HiddenBoxConfig(**d["hidden_box"])
         if "sampled_constants" in d:
             d["sampled_constants"] = tuple(tuple(p) for p in d["sampled_constants"])
-        if d.get("lie_over_hidden") is not None:
-            d["lie_over_hidden"] = tuple(tuple(v) for v in d["lie_over_hidden"])
+        for key in ("lie_over_hidden", "synthesis_init"):
+            if d.get(key) is not None:
+                d[key] = tuple(tuple(v) for v in d[key])
         return BarrierConfig(safe=safe, weights=w, **d)
 
 
@@ -107,6 +115,11 @@ _PARTIAL_FIELDS = (
     "sampled_constants",
     "lie_over_hidden",
     "full_states_limit",
+    "lie_on_counterexamples",
+    "synthesis_rollouts",
+    "synthesis_init",
+    "synthesis_per_bin",
+    "trajectories",
 )
 _DEFAULT = BarrierConfig()
 
@@ -197,6 +210,20 @@ def prepare_data(
         instance.dt,
     )
     holdout, holdout_failed = holdout_states(rng, instance, pol, cfg.safe)
+    recorded = xs
+    if cfg.synthesis_rollouts and cfg.synthesis_init is not None:
+        wide = SafeConfig(
+            n_safe=10**9,
+            trajectories=cfg.synthesis_rollouts,
+            steps=cfg.safe.steps,
+            stride=cfg.safe.stride,
+            bins=cfg.safe.bins,
+            per_bin=cfg.synthesis_per_bin,
+            init_low=cfg.synthesis_init[0],
+            init_high=cfg.synthesis_init[1],
+        )
+        extra, _ = safe_states(rng, instance, pol, wide)
+        recorded = np.concatenate([xs, extra])
     t3 = time.perf_counter()
     stats |= {
         "n_safe_rollout_states": int(xs.shape[0]),
@@ -211,7 +238,9 @@ def prepare_data(
         "seconds_knn": round(t2 - t1, 2),
         "seconds_transitions_holdout": round(t3 - t2, 2),
     }
-    return ts, holdout, stats, xs
+    if recorded is not xs:
+        stats["recorded_for_synthesis"] = int(recorded.shape[0])
+    return ts, holdout, stats, recorded
 
 
 def _load_net(net: Any, block: dict[str, Any]) -> None:
@@ -239,7 +268,8 @@ class BarrierRun:
 @dataclass
 class _Builder:
     """Builds each round's candidate: for a barrier over observed dimensions, with the hidden
-    box H chosen from the recorded states near that round's {B = 0}."""
+    box H chosen from the recorded states near that round's {B = 0} and every recorded full
+    state."""
 
     cfg: BarrierConfig
     instance: Instance
@@ -248,20 +278,24 @@ class _Builder:
     recorded: np.ndarray
     name: str
     prov: dict[str, Any]
+    trajectories: list[dict[str, Any]] = field(default_factory=list)
 
     def build(self, bblock: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
         inst = self.instance
         extra: dict[str, Any] = {}
         info: dict[str, Any] = {}
         if inst.hidden:
-            hb = choose_box(inst, bblock, self.recorded, self.cfg.hidden_box, self.recorded)
+            hb = choose_box(inst, bblock, self.recorded, self.cfg.hidden_box)
             if self.cfg.lie_over_hidden is not None:  # the box trained against
                 lo, hi = (np.array(v) for v in self.cfg.lie_over_hidden)
             else:
                 lo, hi = hb.lo, hb.hi
+            # every recorded state (the sampled mode's synthesis must find the nearest one to
+            # any boundary cell, which may lie beyond the data); H is chosen from those near
+            # {B = 0}, and the share of *those* outside H is logged
             extra = {
                 "hidden": (lo, hi),
-                "full_states": hb.near,
+                "full_states": self.recorded,
                 "full_states_limit": self.cfg.full_states_limit,
             }
             if self.cfg.sampled_constants:
@@ -269,7 +303,7 @@ class _Builder:
             near_h = hb.near[:, list(inst.hidden_columns)]
             info = {
                 "hidden_box": {"lo": lo.tolist(), "hi": hi.tolist()},
-                "recorded_near_zero_level": int(hb.near.shape[0]),
+                "recorded_near_zero_level": 0 if hb.fallback else int(hb.near.shape[0]),
                 "hidden_outside_share": float(outside(near_h, lo, hi).mean())
                 if near_h.shape[0]
                 else None,
@@ -283,6 +317,8 @@ class _Builder:
             provenance=self.prov,
             **extra,
         )
+        if self.trajectories:
+            cand["samples"]["trajectories"] = self.trajectories
         return cand, info
 
 
@@ -364,7 +400,14 @@ def run_barrier(
             else None
         )
         if arr is not None:
-            ts = TrainingSet(arr["safe"], arr["successors"], arr["unsafe"], ts.dt)
+            ts = TrainingSet(
+                arr["safe"],
+                arr["successors"],
+                arr["unsafe"],
+                ts.dt,
+                arr.get("boundary"),
+                arr.get("boundary_successors"),
+            )
     pol = controller(block, instance)
     prov = {
         "command": command,
@@ -376,7 +419,9 @@ def run_barrier(
             "grid": json.dumps(list(instance.grid)),
         },
     }
-    builder = _Builder(cfg, instance, block, holdout, recorded, name, prov)
+    builder = _Builder(
+        cfg, instance, block, holdout, recorded, name, prov, _trajectories(cfg, instance, pol)
+    )
     loop_mode = cfg.loop_check if instance.hidden else "interval"
     best = min(history, key=_rank) if history else None
     best_unc = min((e["uncertified"] for e in history), default=None)
@@ -445,17 +490,23 @@ def run_barrier(
             if not done:
                 new_safe = np.concatenate([cx[lab], pos])
                 full = synth.full(new_safe)
+                bnd = cx[~lab] if cfg.lie_on_counterexamples else np.empty((0, cx.shape[1]))
                 ts = ts.add(
                     new_safe,
                     observed_successors(instance, pol, full, cfg.lie_over_hidden),
                     np.concatenate([cx[~lab], neg]),
+                    bnd,
+                    observed_successors(instance, pol, synth.full(bnd), cfg.lie_over_hidden)
+                    if bnd.shape[0]
+                    else None,
                 )
-                run.save_arrays(
-                    f"data_round_{r:03d}.npz",
-                    safe=ts.safe,
-                    successors=ts.successors,
-                    unsafe=ts.unsafe,
-                )
+                arrays = {"safe": ts.safe, "successors": ts.successors, "unsafe": ts.unsafe}
+                if ts.boundary is not None and ts.boundary_successors is not None:
+                    arrays |= {
+                        "boundary": ts.boundary,
+                        "boundary_successors": ts.boundary_successors,
+                    }
+                run.save_arrays(f"data_round_{r:03d}.npz", **arrays)
             entry["wall_seconds"] = round(time.perf_counter() - t0, 2)
             run.log_round(entry)
             history.append(entry)
@@ -507,6 +558,33 @@ def run_barrier(
         }
     data = cbuild.to_bytes(cand)
     return BarrierRun(cand, data, best_r, history, stages, final, prep, final_sampled)
+
+
+def _trajectories(cfg: BarrierConfig, instance: Instance, pol: Policy) -> list[dict[str, Any]]:
+    """``cfg.trajectories`` closed-loop rollouts of 6 s from the initial set on random tracks
+    (their own seeded generator: the pipeline's draws do not move), every 5th state over the
+    barrier's dimensions — the report draws them against the barrier (paper Fig. 4b)."""
+    from abfcert.learn.rollouts import rollout
+    from abfcert.learn.tracks import random_tracks
+
+    if cfg.trajectories <= 0:
+        return []
+    rng = np.random.default_rng([cfg.seed, 4])
+    n = cfg.trajectories
+    x0 = rng.uniform(instance.initial_lo, instance.initial_hi, size=(n, instance.n_states))
+    r = rollout(instance, pol, x0, 600, tracks=random_tracks(rng, n, instance.kappa))
+    out = []
+    for i in range(n):
+        keep = r.alive[::5, i]
+        pts = instance.observe(r.states[::5, i][keep])
+        out.append(
+            {
+                "controller": "neural",
+                "dims": list(instance.dims),
+                "points": [[float(v) for v in p] for p in pts],
+            }
+        )
+    return out
 
 
 def _rank(e: dict[str, Any]) -> float:

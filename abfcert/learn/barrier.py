@@ -12,6 +12,14 @@ with the black-box Lie derivative along transitions ``L̂B(s) = min_k (B(s'_k) �
 over the recorded successors ``s'_k`` of ``s`` (one per extreme curvature: the worst case).
 Margins matter because the checker proves strict inequalities with interval bounds.
 A small L2 penalty on the weights keeps B smooth (interval bounds grow with curvature).
+
+Optionally (``boundary`` states, with their own successors) the Lie term is also charged on
+states where the checker looks for it rather than only on safe ones: the counterexamples of
+the adversarial loop, whatever their kNN label (beyond the paper; for a barrier over
+observations whose zero level lies outside the recorded data, kNN labels every counterexample
+unsafe, and the paper's loss then never asks for L_f B > 0 where it is checked):
+``w_l mean_b φ(m_l − L̂B(x_b))`` — without the γB of the safe term, which would reward raising
+B on states labelled unsafe.
 """
 
 from __future__ import annotations
@@ -64,18 +72,35 @@ class TrainingSet:
     successors: np.ndarray
     unsafe: np.ndarray
     dt: float
+    boundary: np.ndarray | None = None  # states charged the Lie term only (see above)
+    boundary_successors: np.ndarray | None = None
 
-    def add(self, safe: np.ndarray, successors: np.ndarray, unsafe: np.ndarray) -> TrainingSet:
+    def add(
+        self,
+        safe: np.ndarray,
+        successors: np.ndarray,
+        unsafe: np.ndarray,
+        boundary: np.ndarray | None = None,
+        boundary_successors: np.ndarray | None = None,
+    ) -> TrainingSet:
+        b, bs = self.boundary, self.boundary_successors
+        if boundary is not None and boundary.shape[0]:
+            assert boundary_successors is not None
+            b = boundary if b is None else np.concatenate([b, boundary])
+            bs = boundary_successors if bs is None else np.concatenate([bs, boundary_successors])
         return TrainingSet(
             np.concatenate([self.safe, safe]),
             np.concatenate([self.successors, successors]),
             np.concatenate([self.unsafe, unsafe]),
             self.dt,
+            b,
+            bs,
         )
 
 
 def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]:
-    """The three terms of loss (5) (each already weighted) and the L2 penalty."""
+    """The three terms of loss (5) (each already weighted) and the L2 penalty (and the
+    boundary states' Lie term, when there are any)."""
     import torch
 
     xs, succ, xu = data["safe"], data["successors"], data["unsafe"]
@@ -89,27 +114,40 @@ def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]
         "lie": w.w_l * relu(w.m_l - lie - w.gamma * b_s).mean(),
         "l2": w.l2 * sum((p**2).sum() for n, p in net.named_parameters() if "weight" in n),
     }
+    if "boundary" in data:
+        b_b = net(data["boundary"])
+        lie_b = ((net(data["boundary_successors"]) - b_b[:, None]) / data["dt"]).min(dim=1).values
+        terms["boundary_lie"] = w.w_l * relu(w.m_l - lie_b).mean()
     return terms
 
 
 def to_tensors(ts: TrainingSet) -> dict[str, Any]:
     import torch
 
-    return {
+    out = {
         "safe": torch.tensor(ts.safe, dtype=torch.float32),
         "successors": torch.tensor(ts.successors, dtype=torch.float32),
         "unsafe": torch.tensor(ts.unsafe, dtype=torch.float32),
         "dt": ts.dt,
     }
+    if ts.boundary is not None and ts.boundary.shape[0]:
+        assert ts.boundary_successors is not None
+        out["boundary"] = torch.tensor(ts.boundary, dtype=torch.float32)
+        out["boundary_successors"] = torch.tensor(ts.boundary_successors, dtype=torch.float32)
+    return out
 
 
-def _take(data: dict[str, Any], i_s: Any, i_u: Any) -> dict[str, Any]:
-    return {
+def _take(data: dict[str, Any], i_s: Any, i_u: Any, i_b: Any = None) -> dict[str, Any]:
+    out = {
         "safe": data["safe"][i_s],
         "successors": data["successors"][i_s],
         "unsafe": data["unsafe"][i_u],
         "dt": data["dt"],
     }
+    if i_b is not None:
+        out["boundary"] = data["boundary"][i_b]
+        out["boundary_successors"] = data["boundary_successors"][i_b]
+    return out
 
 
 def train(
@@ -136,8 +174,12 @@ def train(
     for i in range(steps):
         i_s = torch.randint(n_s, (min(batch, n_s),), generator=gen)
         i_u = torch.randint(n_u, (min(batch, n_u),), generator=gen)
+        i_b = None
+        if "boundary" in data:
+            n_b = data["boundary"].shape[0]
+            i_b = torch.randint(n_b, (min(batch, n_b),), generator=gen)
         opt.zero_grad()
-        terms = loss_terms(net, _take(data, i_s, i_u), w)
+        terms = loss_terms(net, _take(data, i_s, i_u, i_b), w)
         total = sum(terms.values())
         total.backward()  # type: ignore[union-attr]
         opt.step()

@@ -15,7 +15,8 @@ advancing by the projection speed ṡ (:meth:`Instance.arc_rate`).
 
 Reward per step: ``alive − w_d|d_e| − w_θ|θ_e| − w_v|v − v_target| − w_rate(|Δa|/Δa_max +
 |Δδ|/Δδ_max)`` with ``Δ`` the change from the previous action (a rate penalty: chatter loosens
-every bound), and ``−crash`` on termination. No progress term: it would drive the speed to its
+every bound), and ``−crash`` on termination (the same reward for both models, the speed being ``v`` or
+``v_x``). No progress term: it would drive the speed to its
 cap. Episodes terminate off the road (``|d_e| ≥ 2.5``) or outside the instance's full-state
 box; they are truncated at ``max_steps``.
 """

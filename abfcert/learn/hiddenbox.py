@@ -10,7 +10,9 @@ tries to prove that h stays in H along {B ≥ 0}. H is chosen from the *recorded
   by ``margin`` times their spread, then clipped to the instance's full-state box (which keeps
   v_x away from the slip angles' pole at 0).
 
-The share of the near-boundary recorded states outside H is recorded (0 for q = 0).
+The share of the near-boundary recorded states outside H is recorded (0 for q = 0). A barrier
+whose zero level is far from every recorded state (fewer than ``min_near`` near it: early
+rounds, toy runs) falls back to all recorded states, and says so.
 """
 
 from __future__ import annotations
@@ -28,14 +30,16 @@ class HiddenBoxConfig:
     band: float = 2.0  # grid cells from the zero level
     quantile: float = 0.0  # per side; 0 = min and max
     margin: float = 0.05  # of the spread, per side
+    min_near: int = 10
 
 
 @dataclass(frozen=True)
 class HiddenBox:
     lo: np.ndarray
     hi: np.ndarray
-    near: np.ndarray  # the recorded full states near {B = 0}
+    near: np.ndarray  # the recorded full states H was chosen from (near {B = 0})
     outside_share: float | None  # of ``near`` outside [lo, hi]
+    fallback: bool = False  # too few near {B = 0}: chosen from all recorded states
 
 
 def near_zero_level(
@@ -58,16 +62,12 @@ def outside(h: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def choose_box(
-    instance: Instance,
-    barrier: dict[str, object],
-    recorded: np.ndarray,
-    cfg: HiddenBoxConfig,
-    fallback: np.ndarray | None = None,
+    instance: Instance, barrier: dict[str, object], recorded: np.ndarray, cfg: HiddenBoxConfig
 ) -> HiddenBox:
-    """H from the recorded full states near {B = 0} (``fallback``, e.g. all recorded states,
-    when none is near: a barrier far from the data)."""
+    """H from the recorded full states near {B = 0} (all of them when too few are near)."""
     near = near_zero_level(instance, barrier, recorded, cfg.band)
-    src = near if near.shape[0] >= 10 or fallback is None else fallback
+    fallback = near.shape[0] < cfg.min_near
+    src = recorded if fallback else near
     cols = list(instance.hidden_columns)
     h = src[:, cols]
     a = np.quantile(h, cfg.quantile, axis=0)
@@ -75,5 +75,4 @@ def choose_box(
     pad = cfg.margin * (b - a)
     lo = np.maximum(a - pad, instance.state_lo[cols])
     hi = np.minimum(b + pad, instance.state_hi[cols])
-    share = float(outside(near[:, cols], lo, hi).mean()) if near.shape[0] else None
-    return HiddenBox(lo, hi, near, share)
+    return HiddenBox(lo, hi, src, float(outside(h, lo, hi).mean()), fallback)

@@ -15,12 +15,13 @@ from abfcert.learn.sampling import SafeConfig
 SYSTEMS = ("kinematic", "dynamic")
 
 # The sampled mode's constants for the dynamic row (paper §V-a; the checker compares L with
-# the largest |J f| in the transitions and flags an excess): Δt = the env step; δ for the
-# Jacobian samples; L ≥ ‖ẍ‖ over the observed dimensions (|d/dt(v_x sin θ_e + v_y cos θ_e)|
+# the largest |J f| in the transitions and flags an excess): Δt = 2 ms transitions from the
+# driver (f̂ is bloated by LΔt: the env's 10 ms would add 0.1 m/s to every component); δ for
+# the Jacobian samples; L ≥ ‖ẍ‖ over the observed dimensions (|d/dt(v_x sin θ_e + v_y cos θ_e)|
 # and |ṙ − d/dt(κ v_x cos θ_e …)| stay below ~10 on the safe set); K bounds the second
 # derivatives of the observed f (|∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 14).
 DYNAMIC_SAMPLED = (
-    ("dt", 0.01),
+    ("dt", 0.002),
     ("jacobian_step", 0.001),
     ("accel_bound", 10.0),
     ("second_order_bound", 15.0),
@@ -78,10 +79,19 @@ def toy(seed: int = 0, workers: int = 1, system: str = "kinematic") -> Preset:
 DYNAMIC_INIT = ((-1.5, -0.3, 8.0, -0.3, -0.15), (1.5, 0.3, 12.0, 0.3, 0.15))
 
 
+# Safe states X_s: rollouts from the initial set (the states {B ≥ 0} must hold).
+# Recorded full states for the nearest-neighbour synthesis: X_s plus rollouts from a wider box
+# around it, so that the zero level — which lies beyond X_s — finds recorded states there
+# (measured: with X_s alone the nearest recorded state of a boundary cell is 0.4–0.7 m away
+# and its copied hidden state makes the flow there tangent to the data's edge).
+DYNAMIC_SAFE_INIT = ((-1.0, -0.2, 9.0, -0.2, -0.1), (1.0, 0.2, 11.0, 0.2, 0.1))
+DYNAMIC_SYNTHESIS_INIT = ((-1.7, -0.38, 8.5, -0.25, -0.12), (1.7, 0.38, 11.5, 0.25, 0.12))
+
+
 def _dynamic_full(seed: int, workers: int) -> Preset:
     return Preset(
         DYNAMIC,
-        PolicyConfig(seed=seed, init_low=DYNAMIC_INIT[0], init_high=DYNAMIC_INIT[1]),
+        PolicyConfig(steps=60_000, seed=seed, init_low=DYNAMIC_INIT[0], init_high=DYNAMIC_INIT[1]),
         BarrierConfig(
             seed=seed,
             safe=SafeConfig(
@@ -90,9 +100,9 @@ def _dynamic_full(seed: int, workers: int) -> Preset:
                 steps=400,
                 stride=2,
                 bins=150,
-                per_bin=3,
-                init_low=(-1.6, -0.35, 8.0, -0.3, -0.15),
-                init_high=(1.6, 0.35, 12.0, 0.3, 0.15),
+                per_bin=10,
+                init_low=DYNAMIC_SAFE_INIT[0],
+                init_high=DYNAMIC_SAFE_INIT[1],
             ),
             n_unsafe=20_000,
             workers=workers,
@@ -100,6 +110,10 @@ def _dynamic_full(seed: int, workers: int) -> Preset:
             loop_check="sampled",
             hidden_box=HiddenBoxConfig(),
             sampled_constants=DYNAMIC_SAMPLED,
+            synthesis_rollouts=1500,
+            synthesis_init=DYNAMIC_SYNTHESIS_INIT,
+            full_states_limit=60_000,
+            trajectories=20,
         ),
     )
 
@@ -119,5 +133,8 @@ def _dynamic_toy(seed: int, workers: int) -> Preset:
             ),
             loop_check="sampled",
             sampled_constants=DYNAMIC_SAMPLED,
+            synthesis_rollouts=30,
+            synthesis_init=DYNAMIC_SYNTHESIS_INIT,
+            trajectories=3,
         ),
     )

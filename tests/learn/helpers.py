@@ -72,3 +72,38 @@ def box_barrier(
 
 def small_instance(cells: tuple[int, int, int] = (30, 30, 8)) -> Instance:
     return Instance(grid=cells)
+
+
+def dynamic_linear_controller(
+    k_d: float = 0.4,
+    k_theta: float = 1.5,
+    k_r: float = 0.5,
+    k_kappa: float = 13.7,
+    k_v: float = 0.5,
+) -> dict[str, Any]:
+    """For the dynamic instance: δ = 0.5 tanh(−k_d d_e − k_θ θ_e − k_r r + k_κ κ),
+    a = 3 tanh(−k_v (v_x − 10)), as a ReLU MLP over (d_e, θ_e, v_x − 10, v_y, r, κ)
+    (x = relu(x) − relu(−x)); keeps ~97 % of the training rollouts on the road."""
+    sources = ("d_e", "theta_e", "v_x", "v_y", "r", "kappa")
+    w1 = []
+    for i in range(len(sources)):
+        for sign in (1.0, -1.0):
+            row = [0.0] * len(sources)
+            row[i] = sign
+            w1.append(row)
+    gains = [-k_d, -k_theta, 0.0, 0.0, -k_r, k_kappa]
+    steer = [g * s for g in gains for s in (1.0, -1.0)]
+    accel = [0.0] * (2 * len(sources))
+    accel[4], accel[5] = -k_v, k_v
+    return {
+        "kind": "mlp",
+        "inputs": [
+            {"source": s, "offset": 10.0 if s == "v_x" else 0.0, "scale": 1.0} for s in sources
+        ],
+        "layers": [
+            {"weights": w1, "bias": [0.0] * len(w1), "activation": "relu"},
+            {"weights": [accel, steer], "bias": [0.0, 0.0], "activation": "identity"},
+        ],
+        "output": {"squash": "tanh", "low": [-3.0, -0.5], "high": [3.0, 0.5]},
+        "controls": ["a", "delta"],
+    }
