@@ -73,7 +73,7 @@ def _load() -> float:
     return round(os.getloadavg()[0], 2)
 
 
-def _sampled(data: bytes, workers: int) -> dict[str, Any]:
+def _sampled(data: bytes, workers: int, keep: list[Any] | None = None) -> dict[str, Any]:
     """The paper's sampled mode on a copy of the candidate (mode switched, same networks; a
     candidate that carries its own sampled constants keeps them)."""
     from abfcert.api import build_settings
@@ -95,6 +95,8 @@ def _sampled(data: bytes, workers: int) -> dict[str, Any]:
         trans = answer(sdata, q.read_bytes(), substeps=2)
         tdata = trans.model_dump_json().encode()
     res = check_sampled(sdata, tdata, build_settings(mode="sampled", workers=workers))
+    if keep is not None:
+        keep.append(res)
     p = res.predicate
     return {
         "epsilon_cells": p.epsilon.cells,
@@ -280,14 +282,21 @@ def main() -> None:
             "final_check_stages": p.timings.stages,
         }
     )
+    sampled_results: list[Any] = []
     if not args.skip_sampled:
         t = time.perf_counter()
-        res["sampled"] = _sampled(data, args.workers)
+        res["sampled"] = _sampled(data, args.workers, sampled_results)
         stages["sampled_check"] = round(time.perf_counter() - t, 1)
     if pre.instance.hidden:
         res |= _partial_observation(pre.instance, cand, p, res.get("sampled"))
     t = time.perf_counter()
     res["closed_loop"] = _consistency(cand, final.result, args.trajectories, system)
+    if pre.instance.hidden and sampled_results:
+        # the same starts against the sampled estimate's cells: an exit through a cell the
+        # estimate calls certified shows where the estimate is wrong
+        res["closed_loop_vs_sampled"] = _consistency(
+            cand, sampled_results[0], args.trajectories, system
+        )
     stages["closed_loop"] = round(time.perf_counter() - t, 1)
     _ = final_sampled
     res["stage_seconds"] = stages
@@ -389,11 +398,12 @@ def _print(r: dict[str, Any]) -> None:
         f"{'held-out safe states in B ≥ 0 %':32s} {'':>22s} {f(r['safe_holdout_inside_percent']):>28s}"
     )
     print(f"{'volume share of B ≥ 0':32s} {'':>22s} {f(r['safe_set_volume_share'], '{:.4f}'):>28s}")
-    for mode, c in r["closed_loop"].items():
-        print(
-            f"closed loop ({mode} κ): {c['trajectories']} trajectories, {c['exits']} exits, "
-            f"{c['exits_through_uncertified_leaves']} through uncertified leaves"
-        )
+    for key, what in (("closed_loop", "interval"), ("closed_loop_vs_sampled", "sampled")):
+        for mode, c in r.get(key, {}).items():
+            print(
+                f"closed loop ({mode} κ, against the {what} cells): {c['trajectories']} trajectories, "
+                f"{c['exits']} exits, {c['exits_through_uncertified_leaves']} through uncertified leaves"
+            )
     print(
         f"stage seconds: {json.dumps(r['stage_seconds'])}; total {r['total_seconds']} s; "
         f"load {r['load_average_1min_start']} → {r['load_average_1min_end']}"

@@ -148,14 +148,14 @@ def _barrier_stage(
         )
         if p.hidden.applies:
             h = p.hidden
-            share = (
-                "n/a"
-                if h.recorded_outside_share is None
-                else f"{100 * h.recorded_outside_share:.2f} %"
-            )
+            near = next(e for e in res.rounds if e["round"] == res.best_round)
+            share = near.get("hidden_outside_share")
             say(
                 f"hidden box H over {', '.join(h.dims)}: invariance {'proved' if h.proved else 'not proved'} "
-                f"({h.failed} of {h.faces_checked} face cells failed); recorded near-boundary states outside H: {share}"
+                f"({h.failed} of {h.faces_checked} face cells failed); recorded states near B = 0 outside H: "
+                f"{'n/a' if share is None else f'{100 * share:.2f} %'} "
+                f"(of {near.get('recorded_near_zero_level')}), of all recorded states: "
+                f"{'n/a' if h.recorded_outside_share is None else f'{100 * h.recorded_outside_share:.2f} %'}"
             )
     if res.final_sampled is not None:
         s = res.final_sampled.predicate

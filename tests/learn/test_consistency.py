@@ -54,3 +54,42 @@ def test_the_check_can_fail(
         cand, result, INSTANCE, n=200, duration=1.0, dt=0.02, mode="worst", seed=1
     )
     assert c.exits and not c.consistent
+
+
+def test_partial_observation_exits_record_the_hidden_state() -> None:
+    """The dynamic loop on full states: starts in {B ≥ 0} with hidden states from H, every exit
+    through an uncertified leaf or with the hidden state outside H."""
+    from dataclasses import replace
+
+    from abfcert.learn.instance import DYNAMIC
+
+    from .helpers import dynamic_linear_controller
+
+    inst = replace(DYNAMIC, grid=(30, 30))
+    barrier = box_barrier(half=(1.6, 0.4, 1.0))
+    barrier["inputs"] = barrier["inputs"][:2]
+    first = barrier["layers"][0]
+    keep = [i for i, row in enumerate(first["weights"]) if row[2] == 0.0]
+    barrier["layers"][0] = {
+        "weights": [first["weights"][i][:2] for i in keep],
+        "bias": [first["bias"][i] for i in keep],
+        "activation": "tanh",
+    }
+    barrier["layers"][1] = {
+        "weights": [[-0.5] * len(keep)],
+        "bias": [0.5 - 0.5 * len(keep)],
+        "activation": "identity",
+    }
+    cand = cbuild.build(
+        inst,
+        dynamic_linear_controller(),
+        barrier,
+        hidden=([9.0, -0.3, -0.2], [11.0, 0.3, 0.2]),
+    )
+    res = abfcert.check(cbuild.to_bytes(cand), settings=build_settings(depth=0, workers=1))
+    c = check_consistency(cand, res.result, inst, n=200, duration=1.0, dt=0.02, mode="worst")
+    assert c.trajectories == 200 and c.exits
+    assert c.consistent
+    assert all(len(e.point) == 2 and len(e.hidden) == 3 for e in c.exits)
+    s = c.summary()
+    assert "exits_with_hidden_outside_box" in s and "trajectories_hidden_left_box" in s

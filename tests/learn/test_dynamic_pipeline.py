@@ -141,3 +141,15 @@ def test_cli_barrier_for_the_dynamic_system(tmp_path: Path) -> None:
     assert json.loads(out.read_text())["provenance"]["command"].startswith(
         "abfcert train barrier --system dynamic"
     )
+
+
+def test_cli_all_in_one_for_the_dynamic_system(tmp_path: Path) -> None:
+    out = tmp_path / "c.json"
+    args = ["train", "--system", "dynamic", "-o", str(out), "--toy", "--workers", "1"]
+    r = CliRunner().invoke(cli, [*args, "--run-dir", str(tmp_path / "run")])
+    assert r.exit_code == 0, r.output
+    cand = load_candidate(out.read_bytes())
+    assert cand.hidden is not None and cand.samples.trajectories
+    assert "sampled-mode estimate" in r.output and "hidden box H" in r.output
+    policy = json.loads(out.with_suffix(".policy.json").read_text())
+    assert policy["training"]["env"]["id"] == "abfcert/DynamicPathTracking-v0"
