@@ -10,8 +10,9 @@ the certificate records.
 
 Shipped examples live one folder per system under ``certificates/``; in each folder a
 certificate ``certificate.json`` (or ``<name>.cert.json``) gets its report ``report.html``
-(or ``<name>.report.html``), drawn with ``candidate.json`` (or ``<name>.candidate.json``)
-when that file is there. :func:`regenerate` rewrites them all.
+(or ``<name>.report.html``), drawn with ``candidate.json`` (or ``<name>.candidate.json``, else
+the folder's ``candidate.json``: several certificates of one candidate) when that file is
+there. :func:`regenerate` rewrites them all.
 """
 
 from __future__ import annotations
@@ -123,6 +124,8 @@ def shipped_layout(cert: Path) -> tuple[Path | None, Path]:
     else:
         stem = cert.name.removesuffix(CERT_SUFFIX)
         cand, out = cert.with_name(f"{stem}.candidate.json"), cert.with_name(f"{stem}.report.html")
+        if not cand.is_file():  # several certificates of the folder's one candidate
+            cand = cert.with_name("candidate.json")
     return (cand if cand.is_file() else None), out
 
 
