@@ -68,7 +68,14 @@ def claim_sentence(
 ) -> tuple[str, str, list[str], list[str]]:
     """(text, symbols, assumptions, estimated) — nothing in a report may claim more."""
     w_text = "".join(f" and every {n} ∈ [{a:g}, {b:g}]" for n, a, b in disturbances)
-    h_text = " and every hidden state in H" if hidden else ""
+    # the sampled mode evaluates one hidden state per cell (its nearest recorded full state),
+    # never the whole box H: the sentence must not claim more
+    nearest = sampled and bool(hidden)
+    h_text = (
+        " and the hidden state of the cell's nearest recorded full state"
+        if nearest
+        else (" and every hidden state in H" if hidden else "")
+    )
     cond_sym = "L_f B(x) > τ" if condition == "boundary" else f"L_f B(x) + {gamma:g}·B(x) > τ"
     verb = "is estimated (sampled mode, not proved) to hold" if sampled else "holds"
     text = (
@@ -77,9 +84,15 @@ def claim_sentence(
         f"{'continuous-time feedback loop' if loop == 'continuous' else 'sample-and-hold loop'}"
         " with the controls saturated to the actuator box."
     )
-    symbols = f"∀x ∈ C ∩ {{B = 0}}, ∀w ∈ W{', ∀h ∈ H' if hidden else ''}: {cond_sym}, τ = {tau!r}"
+    h_sym = ", h = h_nn(x)" if nearest else (", ∀h ∈ H" if hidden else "")
+    symbols = f"∀x ∈ C ∩ {{B = 0}}, ∀w ∈ W{h_sym}: {cond_sym}, τ = {tau!r}"
     assumptions = []
-    if hidden and not hidden_proved:
+    if nearest:
+        assumptions.append(
+            "at each boundary cell the hidden states are those of its nearest recorded full "
+            "state (not proved)"
+        )
+    elif hidden and not hidden_proved:
         assumptions.append("the hidden states stay in H (not proved)")
     if cross_checked is None:
         assumptions.append("the candidate's own equations model the vehicle (not cross-checked)")

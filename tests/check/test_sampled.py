@@ -105,3 +105,33 @@ def test_sampled_certificates_recheck_from_their_transitions(answered) -> None: 
     other = json.dumps(dict(ts, source="changed")).encode()
     rep = verify_certificate(env, candidate=cand, do_recheck=True, transitions=other)
     assert not rep.ok
+
+
+def test_partial_observation_claim_names_the_nearest_recorded_state(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The sampled mode evaluates one hidden state per cell (the nearest recorded one): its
+    claim must say so, never "every hidden state in H"."""
+    from cases import partial_observation
+
+    c = partial_observation(invariant=True, cells=20)
+    c["mode"] = {
+        "kind": "interval",
+        "sampled": {
+            "dt": 0.01,
+            "jacobian_step": 0.001,
+            "accel_bound": 1.0,
+            "second_order_bound": 0.5,
+        },
+    }
+    data = to_bytes(c)
+    q = tmp_path / "q.json"
+    emit_queries(data, q)
+    ts = answer(data, q.read_bytes())
+    pred = check_sampled(data, ts.model_dump_json().encode(), Settings(workers=1)).predicate
+    assert "nearest recorded full state" in pred.claim.text
+    assert "every hidden state in H" not in pred.claim.text and "∀h ∈ H" not in pred.claim.symbols
+    assert any("nearest recorded" in a for a in pred.claim.assumptions)
+    # the interval mode's claim covers all of H
+    from cases import run
+
+    interval = run(c).predicate
+    assert "every hidden state in H" in interval.claim.text
