@@ -100,7 +100,7 @@ def _dynamic_full(seed: int, workers: int) -> Preset:
                 steps=400,
                 stride=2,
                 bins=150,
-                per_bin=10,
+                per_bin=12,
                 init_low=DYNAMIC_SAFE_INIT[0],
                 init_high=DYNAMIC_SAFE_INIT[1],
             ),
