@@ -17,13 +17,14 @@ SYSTEMS = ("kinematic", "dynamic")
 # The sampled mode's constants for the dynamic row (paper §V-a; the checker compares L with
 # the largest |J f| in the transitions and flags an excess): Δt = 2 ms transitions from the
 # driver (f̂ is bloated by LΔt: the env's 10 ms would add 0.1 m/s to every component); δ for
-# the Jacobian samples; L ≥ ‖ẍ‖ over the observed dimensions (|d/dt(v_x sin θ_e + v_y cos θ_e)|
-# and |ṙ − d/dt(κ v_x cos θ_e …)| stay below ~10 on the safe set); K bounds the second
-# derivatives of the observed f (|∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 14).
+# the Jacobian samples; L ≥ ‖ẍ‖ over the observed dimensions (the checker's estimate
+# max |J f| from the transitions reached 10.5 at the boundary cells with L = 10, flagged:
+# hence 12); K bounds the second derivatives of the observed f
+# (|∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 14).
 DYNAMIC_SAMPLED = (
     ("dt", 0.002),
     ("jacobian_step", 0.001),
-    ("accel_bound", 10.0),
+    ("accel_bound", 12.0),
     ("second_order_bound", 15.0),
 )
 
