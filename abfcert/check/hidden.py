@@ -56,11 +56,23 @@ def _face_margin(
     return map_fixed_batches(rows, [lo, hi])[0]
 
 
-def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> HiddenResult:
-    if not p.hidden:
-        return HiddenResult(True, 0, 0)
+@dataclass(frozen=True)
+class FaceResult:
+    """One face of H: the hidden state, which end, and the cells where inflow failed (of them,
+    ``refuted`` where the flow provably leaves H)."""
+
+    dim: str
+    upper: bool
+    cells: int
+    failed: np.ndarray  # indices into the checked cells
+    refuted: np.ndarray
+
+
+def face_results(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> list[FaceResult]:
+    """The inflow proof on every face of H, over the given base cells (bisected within the leaf
+    budget; a provably outward point stops its cell)."""
     base_lo, base_hi = grid.boxes(cells)
-    faces = failed = proven = 0
+    out = []
     for k in range(len(p.hidden)):
         for upper in (False, True):
 
@@ -74,7 +86,6 @@ def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> Hidd
                 out = _face_margin(p, c, c, k, upper, s.tight, high=True) < 0
                 return np.asarray(out & nonnegative_at_centre(p, c, c))
 
-            faces += cells.size
             proof = prove_by_bisection(
                 base_lo,
                 base_hi,
@@ -83,9 +94,17 @@ def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> Hidd
                 max_leaves=s.max_leaves_per_cell,
                 refute=outward,
             )
-            failed += proof.failed.size
-            proven += proof.refuted.size
-    return HiddenResult(failed == 0, faces, failed, proven)
+            out.append(FaceResult(p.hidden[k], upper, int(cells.size), proof.failed, proof.refuted))
+    return out
+
+
+def check_hidden(p: Problem, grid: Grid, s: Settings, cells: np.ndarray) -> HiddenResult:
+    if not p.hidden:
+        return HiddenResult(True, 0, 0)
+    faces = face_results(p, grid, s, cells)
+    failed = sum(f.failed.size for f in faces)
+    proven = sum(f.refuted.size for f in faces)
+    return HiddenResult(failed == 0, sum(f.cells for f in faces), failed, proven)
 
 
 def recorded_outside_share(

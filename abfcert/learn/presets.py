@@ -1,14 +1,32 @@
-"""Configurations: ``full`` is the issue's instance at the paper's sizes (N_s = N_u = 10,000,
-742,500 cells); ``toy`` is the same pipeline at sizes that run in seconds (tests, smoke runs)."""
+"""Configurations per system: ``full`` is the issue's instance at the paper's sizes (kinematic:
+N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u = 20,000, 22,500 cells); ``toy`` is the
+same pipeline at sizes that run in seconds (tests, smoke runs)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from abfcert.learn.adversarial import BarrierConfig
-from abfcert.learn.instance import KINEMATIC, Instance
+from abfcert.learn.hiddenbox import HiddenBoxConfig
+from abfcert.learn.instance import DYNAMIC, KINEMATIC, Instance
 from abfcert.learn.policy import PolicyConfig
 from abfcert.learn.sampling import SafeConfig
+
+SYSTEMS = ("kinematic", "dynamic")
+
+# The sampled mode's constants for the dynamic row (paper §V-a; the checker compares L with
+# the largest |J f| in the transitions and flags an excess): Δt = 2 ms transitions from the
+# driver (f̂ is bloated by LΔt: the env's 10 ms would add 0.1 m/s to every component); δ for
+# the Jacobian samples; L ≥ ‖ẍ‖ over the observed dimensions (the checker's estimate
+# max |J f| from the transitions reached 10.5 at the boundary cells with L = 10, flagged:
+# hence 12); K bounds the second derivatives of the observed f
+# (|∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 14).
+DYNAMIC_SAMPLED = (
+    ("dt", 0.002),
+    ("jacobian_step", 0.001),
+    ("accel_bound", 12.0),
+    ("second_order_bound", 15.0),
+)
 
 
 @dataclass(frozen=True)
@@ -18,11 +36,15 @@ class Preset:
     barrier: BarrierConfig
 
 
-def full(seed: int = 0, workers: int = 2) -> Preset:
+def full(seed: int = 0, workers: int = 2, system: str = "kinematic") -> Preset:
+    if system == "dynamic":
+        return _dynamic_full(seed, workers)
     return Preset(KINEMATIC, PolicyConfig(seed=seed), BarrierConfig(seed=seed, workers=workers))
 
 
-def toy(seed: int = 0, workers: int = 1) -> Preset:
+def toy(seed: int = 0, workers: int = 1, system: str = "kinematic") -> Preset:
+    if system == "dynamic":
+        return _dynamic_toy(seed, workers)
     return Preset(
         Instance(grid=(30, 30, 8)),
         PolicyConfig(
@@ -51,5 +73,69 @@ def toy(seed: int = 0, workers: int = 1) -> Preset:
             workers=workers,
             final_depth=1,
             speed_check=False,
+        ),
+    )
+
+
+DYNAMIC_INIT = ((-1.5, -0.3, 8.0, -0.3, -0.15), (1.5, 0.3, 12.0, 0.3, 0.15))
+
+
+# Safe states X_s: rollouts from the issue's initial set (the states {B ≥ 0} must hold).
+# Recorded full states for the nearest-neighbour synthesis: X_s plus rollouts from a wider box
+# around it, so that the zero level — which lies beyond X_s — finds recorded states there
+# (measured: with X_s alone the nearest recorded state of a boundary cell is 0.4–0.7 m away
+# and its copied hidden state makes the flow there tangent to the data's edge).
+DYNAMIC_SAFE_INIT = ((-1.0, -0.2, 9.0, -0.2, -0.1), (1.0, 0.2, 11.0, 0.2, 0.1))
+DYNAMIC_SYNTHESIS_INIT = ((-1.7, -0.38, 8.5, -0.25, -0.12), (1.7, 0.38, 11.5, 0.25, 0.12))
+
+
+def _dynamic_full(seed: int, workers: int) -> Preset:
+    return Preset(
+        DYNAMIC,
+        PolicyConfig(steps=60_000, seed=seed, init_low=DYNAMIC_INIT[0], init_high=DYNAMIC_INIT[1]),
+        BarrierConfig(
+            seed=seed,
+            safe=SafeConfig(
+                n_safe=20_000,
+                trajectories=1500,
+                steps=400,
+                stride=2,
+                bins=150,
+                per_bin=12,
+                init_low=DYNAMIC_SAFE_INIT[0],
+                init_high=DYNAMIC_SAFE_INIT[1],
+            ),
+            n_unsafe=20_000,
+            workers=workers,
+            speed_check=False,
+            loop_check="sampled",
+            hidden_box=HiddenBoxConfig(),
+            sampled_constants=DYNAMIC_SAMPLED,
+            synthesis_rollouts=1500,
+            synthesis_init=DYNAMIC_SYNTHESIS_INIT,
+            full_states_limit=60_000,
+            trajectories=20,
+        ),
+    )
+
+
+def _dynamic_toy(seed: int, workers: int) -> Preset:
+    pre = toy(seed, workers)
+    return Preset(
+        replace(DYNAMIC, grid=(40, 40)),
+        replace(pre.policy, init_low=DYNAMIC_INIT[0], init_high=DYNAMIC_INIT[1]),
+        replace(
+            pre.barrier,
+            safe=replace(
+                pre.barrier.safe,
+                init_low=(-1.4, -0.3, 9.0, -0.2, -0.1),
+                init_high=(1.4, 0.3, 11.0, 0.2, 0.1),
+                bins=40,
+            ),
+            loop_check="sampled",
+            sampled_constants=DYNAMIC_SAMPLED,
+            synthesis_rollouts=30,
+            synthesis_init=DYNAMIC_SYNTHESIS_INIT,
+            trajectories=3,
         ),
     )
