@@ -157,7 +157,12 @@ def verify(
     candidate: str | Path | bytes | None = None,
     pubkey: object | None = None,
     recheck: bool = False,
+    transitions: str | Path | bytes | None = None,
+    workers: int = 1,
 ) -> VerifyReport:
+    """Audit a certificate (signature, schema, candidate hash, arithmetic) and, with
+    ``recheck``, re-run its check; a sampled-mode recheck needs the ``transitions`` it was
+    estimated from."""
     env = (
         certificate
         if isinstance(certificate, bytes)
@@ -168,4 +173,11 @@ def verify(
         if isinstance(candidate, bytes) or candidate is None
         else read_bytes(candidate, what="candidate")
     )
-    return verify_certificate(env, candidate=cand, pubkey=pubkey, do_recheck=recheck)  # type: ignore[arg-type]
+    trans = (
+        transitions
+        if isinstance(transitions, bytes) or transitions is None
+        else read_bytes(transitions, what="transitions")
+    )
+    return verify_certificate(  # type: ignore[arg-type]
+        env, candidate=cand, pubkey=pubkey, do_recheck=recheck, transitions=trans, workers=workers
+    )

@@ -27,8 +27,10 @@ SHIPPED = [
 )
 def test_shipped_certificate_rechecks(cert: Path, cand: Path) -> None:
     pred = json.loads(parse_envelope(cert.read_bytes()).payload_bytes())["predicate"]
-    if pred["settings"]["mode"] != "interval":
-        pytest.skip("sampled-mode certificates recheck from their transitions (tests/check)")
-    rep = verify(cert, candidate=cand, recheck=True)
+    transitions = None
+    if pred["settings"]["mode"] != "interval":  # estimated from the transitions shipped beside it
+        transitions = cert.with_name(cert.name.removesuffix(".cert.json") + ".transitions.json")
+        assert transitions.is_file(), f"{cert.name}: no {transitions.name} to recheck it from"
+    rep = verify(cert, candidate=cand, recheck=True, transitions=transitions, workers=2)
     failed = [f"{f.name}: {f.detail}" for f in rep.findings if not f.passed]
     assert not failed, failed

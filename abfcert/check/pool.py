@@ -21,6 +21,7 @@ from abfcert.check.cells import ChunkResult, Refined, apply_refined, check_chunk
 from abfcert.check.classify import BLOCK_LEVELS
 from abfcert.check.coverage import each_open_cell_once, every_cell_once
 from abfcert.check.grid import Grid
+from abfcert.check.hidden import HiddenResult, check_hidden
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.settings import Settings
 from abfcert.check.status import UNDECIDED
@@ -64,6 +65,40 @@ def refine_task(c: Compiled, args: tuple[np.ndarray, int]) -> tuple[np.ndarray, 
     cells are echoed back so that the caller can prove each open cell was refined once."""
     with quiet():
         return args[0], refine_cells(c.problem, c.grid, c.settings, args[0], args[1])
+
+
+@quietly
+def hidden_task(c: Compiled, cells: np.ndarray) -> HiddenResult:
+    """The hidden-box face proofs over the base cells ``cells``."""
+    return check_hidden(c.problem, c.grid, c.settings, cells)
+
+
+HIDDEN_CHUNK = 512
+"""Base cells per hidden-state task (each cell's face proofs depend on that cell only)."""
+
+
+def run_hidden(
+    candidate_bytes: bytes,
+    problem: Problem,
+    grid: Grid,
+    s: Settings,
+    cells: np.ndarray,
+    engine: Engine | None = None,
+) -> HiddenResult:
+    """:func:`~abfcert.check.hidden.check_hidden` over ``cells``, chunked on ``engine``; the
+    counts are sums over chunks, so they do not depend on the chunking."""
+    tasks = [cells[a : a + HIDDEN_CHUNK] for a in range(0, cells.size, HIDDEN_CHUNK)]
+    runner = (engine or PoolRunner)(candidate_bytes, Compiled(problem, grid, s))
+    try:
+        parts = runner.map(hidden_task, tasks)
+    finally:
+        runner.close()
+    return HiddenResult(
+        all(h.proved for h in parts),
+        sum(h.faces_checked for h in parts),
+        sum(h.failed for h in parts),
+        sum(h.proven_outward for h in parts),
+    )
 
 
 class Runner(Protocol):

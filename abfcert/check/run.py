@@ -19,8 +19,7 @@ from abfcert.check.cells import ChunkResult
 from abfcert.check.condition import interior_failures
 from abfcert.check.decisions import decode_decisions
 from abfcert.check.grid import Grid
-from abfcert.check.hidden import check_hidden
-from abfcert.check.pool import Engine, Progress, run_cells
+from abfcert.check.pool import Engine, Progress, run_cells, run_hidden
 from abfcert.check.preconditions import check_preconditions
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.sections import boundary_status
@@ -115,7 +114,8 @@ def check_candidate(
     hidden = None
     if p.hidden:
         st.start("hidden states")
-        hidden = check_hidden(p, grid, s, cells.index[np.nonzero(cells.status != OUTSIDE)[0]])
+        live = cells.index[np.nonzero(cells.status != OUTSIDE)[0]]
+        hidden = run_hidden(candidate_bytes, p, grid, s, live, engine)
         st.done("hidden")
 
     outcome = payload.Outcome(
