@@ -81,11 +81,17 @@ class BarrierConfig:
     synthesis_init: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     synthesis_per_bin: int = 2
     trajectories: int = 0  # closed-loop rollouts from the initial set recorded in the candidate
+    # the loop as deployed: every check of the rounds (and the final one) certifies it
+    hold_dt: float | None = None  # the control held over each period (sample-and-hold)
+    precision: str | None = None  # the controller network's arithmetic ("float32" for torch)
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
         if not self.partial_fields_used():  # the kinematic row's records stay as they were
             for k in _PARTIAL_FIELDS:
+                d.pop(k)
+        if all(getattr(self, k) is None for k in _DEPLOYED_FIELDS):  # likewise every row's
+            for k in _DEPLOYED_FIELDS:
                 d.pop(k)
         return d
 
@@ -121,6 +127,7 @@ _PARTIAL_FIELDS = (
     "synthesis_per_bin",
     "trajectories",
 )
+_DEPLOYED_FIELDS = ("hold_dt", "precision")
 _DEFAULT = BarrierConfig()
 
 
@@ -315,6 +322,8 @@ class _Builder:
             name=self.name,
             holdout=self.holdout,
             provenance=self.prov,
+            hold_dt=self.cfg.hold_dt,
+            precision=self.cfg.precision,
             **extra,
         )
         if self.trajectories:

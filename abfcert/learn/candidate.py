@@ -49,12 +49,17 @@ def build(
     full_states: np.ndarray | None = None,
     full_states_limit: int = 20_000,
     sampled_constants: dict[str, float] | None = None,
+    hold_dt: float | None = None,
+    precision: str | None = None,
 ) -> dict[str, Any]:
     """The candidate as a dict (validate with :func:`to_bytes`). ``holdout`` rows are full
     states (or already observations), ``unsafe_samples`` observations; ``hidden`` the box H
     (lo, hi over the instance's hidden states), ``full_states`` recorded full states;
     ``sampled_constants`` the sampled mode's constants (the candidate then carries them for
-    the paper's estimate beside the interval mode it claims)."""
+    the paper's estimate beside the interval mode it claims); ``hold_dt`` and ``precision``
+    declare the loop as deployed (the control held over each period ``hold_dt``, the controller
+    network executing in ``precision``), which the checker then certifies instead of the
+    continuous-time loop of the exact network."""
     samples: dict[str, Any] = {}
     dims = instance.dims
     if holdout is not None and holdout.size:
@@ -78,6 +83,9 @@ def build(
     mode: dict[str, Any] = {"kind": "interval"}
     if sampled_constants is not None:
         mode["sampled"] = dict(sampled_constants)
+    if precision is not None:
+        controller = {**controller, "precision": precision}
+    loop = {"kind": "continuous"} if hold_dt is None else {"kind": "zero_order_hold", "dt": hold_dt}
     prov = {"created_by": "abfcert.learn", "created_at": _timestamp()}
     prov.update(provenance or {})
     return {
@@ -90,7 +98,7 @@ def build(
         **instance.sets_block(),
         **hidden_block,
         "condition": {"kind": "boundary"},
-        "loop": {"kind": "continuous"},
+        "loop": loop,
         "mode": mode,
         "samples": samples,
         "claims": {"notes": notes},

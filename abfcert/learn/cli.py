@@ -93,6 +93,22 @@ def _policy_stage(
     return block
 
 
+def _deployable(block: dict[str, Any], precision: str | None) -> None:
+    """Refuse, before any work, a policy that cannot execute in ``precision``."""
+    if precision != "float32":
+        return
+    import numpy as np
+
+    for i, layer in enumerate(block.get("layers", [])):
+        for key in ("weights", "bias"):
+            w = np.asarray(layer[key], dtype=np.float64)
+            if not np.array_equal(w.astype(np.float32).astype(np.float64), w):
+                raise InputError(
+                    f"--precision float32: the policy's layers[{i}].{key} are not binary32 "
+                    "numbers (export the torch weights as they are, or certify float64)"
+                )
+
+
 def _barrier_stage(
     block: dict[str, Any],
     out: Path,
@@ -105,6 +121,8 @@ def _barrier_stage(
     toy: bool = False,
     speed_check: bool = True,
     system: str = "kinematic",
+    hold: float | None = None,
+    precision: str | None = None,
 ) -> None:
     from abfcert.learn.adversarial import run_barrier
     from abfcert.learn.progress import say
@@ -116,6 +134,9 @@ def _barrier_stage(
         cfg = replace(cfg, max_rounds=rounds)
     if not speed_check:
         cfg = replace(cfg, speed_check=False)
+    if hold is not None or precision is not None:
+        _deployable(block, precision)
+        cfg = replace(cfg, hold_dt=hold, precision=precision)
     run = RunFolder(run_dir or Path("runs") / f"{system}-{seed}")
     t = time.perf_counter()
     res = run_barrier(
@@ -278,6 +299,20 @@ def train_policy_cmd(system: str, output: str, steps: int | None, seed: int, toy
     is_flag=True,
     help="do not refuse a policy whose acceleration points out of the domain at the speed caps",
 )
+@click.option(
+    "--hold",
+    type=click.FloatRange(min=0.0, min_open=True, max=1.0),
+    default=None,
+    help="certify the sample-and-hold loop with this control period in s (the env's step, "
+    "0.01) instead of the continuous-time loop; every adversarial round targets it",
+)
+@click.option(
+    "--precision",
+    type=click.Choice(["float32", "float64"]),
+    default=None,
+    help="the arithmetic the policy network executes in (float32: as torch runs it; "
+    "the checker encloses its rounding) [default: the exact network]",
+)
 @click.option("--toy", is_flag=True, hidden=True, help="toy sizes (tests, smoke runs)")
 def train_barrier_cmd(
     system: str,
@@ -290,6 +325,8 @@ def train_barrier_cmd(
     workers: int,
     no_final_check: bool,
     no_speed_check: bool,
+    hold: float | None,
+    precision: str | None,
     toy: bool,
 ) -> None:
     """Stages 2–5: safe/unsafe data, barrier (loss 5), adversarial rounds, final check."""
@@ -309,6 +346,8 @@ def train_barrier_cmd(
         toy,
         not no_speed_check,
         system=sysname,
+        hold=hold,
+        precision=precision,
     )
 
 

@@ -125,3 +125,59 @@ def test_cli_all_in_one(tmp_path: Path) -> None:
 def test_cli_refuses_unknown_system_in_one_line() -> None:
     r = CliRunner().invoke(cli, ["train", "--system", "torcs", "-o", "x.json"])
     assert r.exit_code == 2 and "Traceback" not in r.output
+
+
+def test_cli_barrier_for_the_deployed_loop(
+    policy: tuple[dict[str, Any], Path], tmp_path: Path
+) -> None:
+    """--hold/--precision: the candidate declares the held float32 loop, so every round's
+    check and the final one certify that loop; a float64-only policy is refused up front."""
+    _, path = policy
+    out = tmp_path / "deployed.json"
+    args = ["train", "barrier", "--system", "kinematic", "--toy", "--workers", "1"]
+    r = CliRunner().invoke(
+        cli,
+        [
+            *args,
+            "--policy",
+            str(path),
+            "-o",
+            str(out),
+            "--run-dir",
+            str(tmp_path / "r"),
+            "--rounds",
+            "1",
+            "--hold",
+            "0.01",
+            "--precision",
+            "float32",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    cand = load_candidate(out.read_bytes())
+    assert cand.loop.kind == "zero_order_hold" and cand.loop.dt == 0.01
+    assert cand.controller.precision == "float32"
+    rounds = RunFolder(tmp_path / "r").rounds()
+    first = load_candidate(
+        RunFolder(tmp_path / "r").round_candidate(rounds[0]["round"]).read_bytes()
+    )
+    assert first.loop.kind == "zero_order_hold"  # the rounds were checked on the held loop
+
+    odd = json.loads(path.read_text())
+    odd["controller"]["layers"][0]["bias"][0] = 0.1  # not a binary32 number
+    bad_policy = tmp_path / "float64.json"
+    bad_policy.write_text(json.dumps(odd))
+    bad = CliRunner().invoke(
+        cli,
+        [
+            *args,
+            "--policy",
+            str(bad_policy),
+            "-o",
+            str(tmp_path / "x.json"),
+            "--precision",
+            "float32",
+        ],
+    )
+    assert bad.exit_code == 2 and "layers[0].bias are not binary32" in bad.output
+    assert not (tmp_path / "x.json").exists()
