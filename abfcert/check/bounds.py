@@ -78,6 +78,12 @@ this share (each further one is sound, and adds little)."""
 
 
 def held_state_boxes(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F64]:
+    """The boxes of :func:`held_enclosure` without the float32 error."""
+    e_lo, e_hi, _ = held_enclosure(p, v_lo, v_hi, dt)
+    return e_lo, e_hi
+
+
+def held_enclosure(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F64, F64 | None]:
     """Sample-and-hold: an enclosure ``E`` of every state of the current hold period before a
     state of the boxes ``X`` (the variable boxes ``v``), so that the held control lies in
     ``sat(π(E))``.
@@ -95,7 +101,9 @@ def held_state_boxes(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, 
 
     The contraction keeps the held control's range the policy's over the states it can come
     from, not the whole actuator box (a Picard test over U grows with U). Every step is an
-    outward-rounded interval operation; the result is intersected with D × H."""
+    outward-rounded interval operation; the result is intersected with D × H. Also returned:
+    a float32 controller's output error bound over ``E₀``, valid over every ``E_n ⊆ E₀``
+    (None for an exact controller)."""
     n_s = len(p.states)
     n = v_lo.shape[0]
     d_lo, d_hi = p.var_lo[:n_s], p.var_hi[:n_s]
@@ -142,15 +150,15 @@ def held_state_boxes(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, 
     e_hi = np.where(np.isnan(e_hi), d_hi, e_hi)
     out_lo, out_hi = v_lo.copy(), v_hi.copy()
     out_lo[:, :n_s], out_hi[:, :n_s] = e_lo, e_hi
-    return out_lo, out_hi
+    return out_lo, out_hi, e32
 
 
 def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64) -> tuple[F64, ...]:
     b_lo, b_hi, g_lo, g_hi = p.barrier.value_and_gradient_bounds(lo, hi, tight=tight)
     v_lo, v_hi = variable_boxes(p, lo, hi)
     if p.hold_dt is not None:  # the held control was computed up to dt earlier
-        e_lo, e_hi = held_state_boxes(p, v_lo, v_hi, p.hold_dt)
-        u_lo, u_hi = control_bounds(p, e_lo, e_hi, tight=tight)
+        e_lo, e_hi, e32 = held_enclosure(p, v_lo, v_hi, p.hold_dt)
+        u_lo, u_hi = control_bounds(p, e_lo, e_hi, tight=tight, float32_error=e32)
     else:
         u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
     f_lo, f_hi = f_bounds(p, v_lo, v_hi, u_lo, u_hi)
