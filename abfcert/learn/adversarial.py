@@ -44,6 +44,7 @@ from abfcert.learn.quickcheck import QuickChecker
 from abfcert.learn.rollouts import Policy
 from abfcert.learn.runfolder import RunFolder
 from abfcert.learn.sampling import SafeConfig, holdout_states, safe_states, successors
+from abfcert.learn.source import TransitionSource
 from abfcert.learn.synthesis import Synthesizer
 
 
@@ -333,8 +334,14 @@ def run_barrier(
     show_progress: bool = True,
     name: str = "kinematic-sac-barrier",
     command: str = "",
+    source: TransitionSource | None = None,
 ) -> BarrierRun:
-    """The barrier pipeline on a fixed policy; every round's candidate is kept in ``run``."""
+    """The barrier pipeline on a fixed policy; every round's candidate is kept in ``run``.
+
+    ``source`` replaces the built-in equations as the supplier of data and transitions (a
+    black-box simulator: safe states, successors of synthesized states, trajectories and the
+    sampled mode's answers); its final check is the sampled estimate alone (the candidate's
+    equations are then a nominal model the estimate never reads)."""
     import torch
 
     torch.set_num_threads(1)
@@ -365,7 +372,10 @@ def run_barrier(
         prep = old.get("prepare", {})
     else:
         say("sampling: safe rollouts, kNN unsafe states, transitions, held-out rollouts")
-        ts, holdout, prep, recorded = prepare_data(cfg, instance, block, rng)
+        if source is not None:
+            ts, holdout, prep, recorded = source.prepare(cfg, instance, rng)
+        else:
+            ts, holdout, prep, recorded = prepare_data(cfg, instance, block, rng)
         run.write_json(
             "config.json",
             {
@@ -408,7 +418,18 @@ def run_barrier(
                 arr.get("boundary"),
                 arr.get("boundary_successors"),
             )
-    pol = controller(block, instance)
+    if source is not None:
+        successors_of = source.successors
+        trajectories = source.trajectories()
+    else:
+        pol = controller(block, instance)
+
+        def successors_of(
+            full: np.ndarray, over: tuple[tuple[float, ...], tuple[float, ...]] | None
+        ) -> np.ndarray:
+            return observed_successors(instance, pol, full, over)
+
+        trajectories = _trajectories(cfg, instance, pol)
     prov = {
         "command": command,
         "seeds": {"barrier": cfg.seed},
@@ -419,9 +440,7 @@ def run_barrier(
             "grid": json.dumps(list(instance.grid)),
         },
     }
-    builder = _Builder(
-        cfg, instance, block, holdout, recorded, name, prov, _trajectories(cfg, instance, pol)
-    )
+    builder = _Builder(cfg, instance, block, holdout, recorded, name, prov, trajectories)
     loop_mode = cfg.loop_check if instance.hidden else "interval"
     best = min(history, key=_rank) if history else None
     best_unc = min((e["uncertified"] for e in history), default=None)
@@ -429,7 +448,13 @@ def run_barrier(
     t_rounds = time.perf_counter()
     train_first = 0.0
     with (
-        QuickChecker(instance.lo, instance.hi, instance.grid, workers=cfg.workers) as qc,
+        QuickChecker(
+            instance.lo,
+            instance.hi,
+            instance.grid,
+            workers=cfg.workers,
+            answer=None if source is None else source.answer,
+        ) as qc,
         bar("adversarial rounds", cfg.max_rounds + 1, enabled=show_progress) as b,
     ):
         qc.set_cells(*sign_boxes(instance))
@@ -493,12 +518,10 @@ def run_barrier(
                 bnd = cx[~lab] if cfg.lie_on_counterexamples else np.empty((0, cx.shape[1]))
                 ts = ts.add(
                     new_safe,
-                    observed_successors(instance, pol, full, cfg.lie_over_hidden),
+                    successors_of(full, cfg.lie_over_hidden),
                     np.concatenate([cx[~lab], neg]),
                     bnd,
-                    observed_successors(instance, pol, synth.full(bnd), cfg.lie_over_hidden)
-                    if bnd.shape[0]
-                    else None,
+                    successors_of(synth.full(bnd), cfg.lie_over_hidden) if bnd.shape[0] else None,
                 )
                 arrays = {"safe": ts.safe, "successors": ts.successors, "unsafe": ts.unsafe}
                 if ts.boundary is not None and ts.boundary_successors is not None:
@@ -525,7 +548,19 @@ def run_barrier(
     best_r = int(best["round"])
     cand = json.loads(run.round_candidate(best_r).read_text())
     final = final_sampled = None
-    if final_check:
+    if final_check and source is not None:
+        t = time.perf_counter()
+        say(f"sampled-mode estimate of round {best_r} ({source.name})")
+        final_sampled = source.final(cbuild.to_bytes(cand), cfg.workers)
+        stages["final_sampled_check"] = round(time.perf_counter() - t, 2)
+        sv = final_sampled.predicate.epsilon.verdict_value
+        cand["claims"] = {
+            "epsilon": sv,
+            "certified_percent": None if sv is None else 100.0 * (1.0 - sv),
+            "verdict": final_sampled.predicate.verdict.klass,
+            "notes": f"sampled-mode estimate ({source.name}); round {best_r} of {len(history) - 1}",
+        }
+    elif final_check:
         import abfcert
         from abfcert.api import build_settings
 

@@ -243,4 +243,127 @@ DYNAMIC = Instance(
     policy_inputs=("d_e", "theta_e", "v_x", "v_y", "r", KAPPA),
 )
 
-INSTANCES = {"kinematic": KINEMATIC, "dynamic": DYNAMIC}
+
+@dataclass(frozen=True)
+class BlackBoxInstance(Instance):
+    """A closed loop known only through a simulator's transitions (TORCS): no built-in model.
+
+    The candidate must still embed equations (the schema always does, and the interval mode
+    would read them); a black box embeds a *nominal* model under ``model: custom`` — the
+    dynamic bicycle with the simulator's command scaling — which the sampled estimate never
+    evaluates (its f̂ comes from the transitions only) and which is not the simulator's physics.
+    The controls are the simulator's commands; ``curvatures`` are the disturbances the policy
+    reads (here and ahead on the centre line), all ranged over the same interval ``kappa``.
+    """
+
+    controls: tuple[tuple[str, float, float, str], ...] = ()
+    curvatures: tuple[str, ...] = (KAPPA,)
+    nominal_parameters: tuple[tuple[str, float], ...] = ()
+    nominal_substitutions: tuple[tuple[str, str], ...] = ()  # model control -> expression
+    simulator: str = ""
+
+    def model(self) -> ModelSpec:
+        raise TypeError(f"{self.name} is a black box: it has no built-in model")
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        return (*self.states, *self.curvatures)
+
+    @property
+    def reads_kappa(self) -> bool:
+        return any(k in self.policy_inputs for k in self.curvatures)
+
+    @property
+    def action_low(self) -> np.ndarray:
+        return np.array([c[1] for c in self.controls])
+
+    @property
+    def action_high(self) -> np.ndarray:
+        return np.array([c[2] for c in self.controls])
+
+    def nominal_equations(self) -> dict[str, str]:
+        """The dynamic bicycle's equations with its controls replaced by the commands."""
+        import re
+
+        from abfcert.systems.models import DYNAMIC_EQUATIONS
+
+        out = {}
+        for state, eq in DYNAMIC_EQUATIONS.items():
+            for name, expr in self.nominal_substitutions:
+                eq = re.sub(rf"\b{name}\b", f"({expr})", eq)
+            out[state] = eq
+        return out
+
+    def system_block(self) -> dict[str, Any]:
+        lo, hi = self.kappa
+        return {
+            "model": "custom",
+            "states": list(self.states),
+            "controls": [{"name": n, "lo": a, "hi": b, "unit": u} for n, a, b, u in self.controls],
+            "disturbances": [
+                {
+                    "name": k,
+                    "lo": lo,
+                    "hi": hi,
+                    "unit": "1/m",
+                    "description": f"centre-line curvature{'' if k == KAPPA else ' ' + k.split('_')[1] + ' m ahead'} "
+                    f"as {self.simulator} reports it (the policy reads it)",
+                }
+                for k in self.curvatures
+            ],
+            "parameters": dict(self.nominal_parameters),
+            "equations": self.nominal_equations(),
+            "units": dict(zip(self.states, self.units, strict=True)),
+        }
+
+
+# g-track-1 (TORCS 1.3.7): 15 m wide everywhere, length 2057.6 m; car1-trb1 1.94 m wide,
+# steer lock 0.3665 rad (all read from the simulator and the car's XML)
+TORCS_HALF_WIDTH = 7.5
+TORCS_CAR_HALF_WIDTH = 0.97
+TORCS_DOMAIN_MARGIN = 0.25
+TORCS_STEER_LOCK = 0.36651915311813354
+
+TORCS = BlackBoxInstance(
+    name="torcs",
+    model_name="custom",
+    parameters=(),
+    states=("d_e", "theta_e", "v_x", "v_y", "r"),
+    units=("m", "rad", "m/s", "m/s", "rad/s"),
+    dims=("d_e", "theta_e"),
+    domain_lo=(-(TORCS_HALF_WIDTH - TORCS_DOMAIN_MARGIN), -1.0),
+    domain_hi=(TORCS_HALF_WIDTH - TORCS_DOMAIN_MARGIN, 1.0),
+    grid=(150, 150),
+    bounds_lo=(-(TORCS_HALF_WIDTH - TORCS_DOMAIN_MARGIN), -1.0, -np.inf, -np.inf, -np.inf),
+    bounds_hi=(TORCS_HALF_WIDTH - TORCS_DOMAIN_MARGIN, 1.0, np.inf, np.inf, np.inf),
+    # the centre line's curvature over the whole lap (1 m steps): straights, R = 200 m left
+    # (-0.005) and R = 60 m right turns (+1/60); see abfcert.torcs.barrier.track_curvature
+    kappa=(-0.005, 0.016666666666666666),
+    accel=(-1.0, 1.0),
+    steer=(-1.0, 1.0),
+    unsafe_d=TORCS_HALF_WIDTH - TORCS_CAR_HALF_WIDTH,
+    # replaced by the box of the policy's own laps (abfcert.torcs.barrier.initial_box)
+    initial_lo=(-0.1, -0.02, 19.0, -0.1, -0.05),
+    initial_hi=(0.1, 0.02, 21.0, 0.1, 0.05),
+    target_speed=20.0,
+    speed="v_x",
+    dt=0.02,
+    policy_inputs=("d_e", "theta_e", "v_x", "v_y", "r", KAPPA, "kappa_10", "kappa_20"),
+    controls=(("steer", -1.0, 1.0, "steer lock"), ("accel", -1.0, 1.0, "pedal")),
+    curvatures=(KAPPA, "kappa_10", "kappa_20"),
+    # nominal only: the dynamic bicycle's parameters, δ = lock · steer, a = 5 m/s² · accel
+    nominal_parameters=(
+        ("m", 1600.0),
+        ("I_z", 7500.0),
+        ("l_f", 2.175),
+        ("l_r", 2.175),
+        ("c_f", 2e4),
+        ("c_r", 2e4),
+        ("steer_lock", TORCS_STEER_LOCK),
+        ("a_max", 5.0),
+    ),
+    nominal_substitutions=(("delta", "steer_lock*steer"), ("a", "a_max*accel")),
+    simulator="TORCS 1.3.7 g-track-1",
+)
+
+INSTANCES = {"kinematic": KINEMATIC, "dynamic": DYNAMIC, "torcs": TORCS}

@@ -12,7 +12,7 @@ from abfcert.learn.instance import DYNAMIC, KINEMATIC, Instance
 from abfcert.learn.policy import PolicyConfig
 from abfcert.learn.sampling import SafeConfig
 
-SYSTEMS = ("kinematic", "dynamic")
+SYSTEMS = ("kinematic", "dynamic")  # built-in equations; TORCS: abfcert.torcs.barrier
 
 # The sampled mode's constants for the dynamic row (paper §V-a; the checker compares L with
 # the largest |J f| in the transitions and flags an excess): Δt = 2 ms transitions from the
@@ -27,6 +27,47 @@ DYNAMIC_SAMPLED = (
     ("accel_bound", 12.0),
     ("second_order_bound", 15.0),
 )
+
+
+# The sampled mode's constants for TORCS (paper §V-a), with how each is obtained:
+# Δt = 20 ms, the simulator's control period (the robot is called every 10 physics steps);
+# δ, the Jacobian step: 2 cm / 0.02 rad (a fifth of a d_e cell, 1.5 θ_e cells); recorded
+# answers start at the nearest recorded state, so the step the checker divides by is the
+# recorded one; L ≥ ‖ẍ‖ over (d_e, θ_e): the checker compares it with max |J f̂ · f̂| of the
+# answers; K ≥ |∂²f| over (d_e, θ_e): |∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 25 for the
+# recorded speeds (v_x ≤ 23 m/s, |v_y| ≤ 5 m/s); max_query_distance: a recorded answer is used
+# when its start is within 0.5 of the query in the checker's max-norm metric (domain widths
+# for d_e, θ_e; m/s and rad/s for the hidden states).
+TORCS_SAMPLED = (
+    ("dt", 0.02),
+    ("jacobian_step", 0.02),
+    ("accel_bound", 15.0),
+    ("second_order_bound", 25.0),
+    ("max_query_distance", 0.5),
+)
+
+
+def torcs_barrier(seed: int = 0, toy: bool = False) -> BarrierConfig:
+    """The TORCS row's barrier configuration (N_s = N_u = 20,000; toy: 600)."""
+    n = 600 if toy else 20_000
+    return BarrierConfig(
+        seed=seed,
+        safe=SafeConfig(n_safe=n),
+        n_unsafe=n,
+        knn_m=400 if toy else 4000,
+        anchors=200 if toy else 2000,
+        hidden=64 if toy else 256,
+        first_steps=300 if toy else 2000,
+        round_steps=60 if toy else 300,
+        batch=512 if toy else 2048,
+        max_rounds=2 if toy else 30,
+        patience=1 if toy else 5,
+        workers=1,
+        speed_check=False,
+        loop_check="sampled",
+        sampled_constants=TORCS_SAMPLED,
+        full_states_limit=20_000,
+    )
 
 
 @dataclass(frozen=True)

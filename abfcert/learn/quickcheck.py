@@ -4,7 +4,7 @@ Interval mode: ``abfcert.check(candidate, settings=build_settings(depth=0,
 near_boundary_only=True))``, the interval algorithm without refinement or witness search, so
 only the cells near B = 0 do real work. Sampled mode (the paper's loop): the checker writes its
 queries (boundary cells, hidden states synthesized from the candidate's recorded full states),
-the equations driver answers them, and :func:`abfcert.check.sampled.check_sampled` estimates.
+a driver answers them (the equations driver, or a simulator's: TORCS), and :func:`abfcert.check.sampled.check_sampled` estimates.
 Counterexamples are :func:`abfcert.check.run.uncertified_points` (the centres of the
 uncertified cells). Cells whose sign of B is prescribed — the unsafe boxes and the cells
 touching ∂D (B < 0, separation and enclosure), the initial box (B ≥ 0) — are screened in float
@@ -16,7 +16,9 @@ that counts.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -60,23 +62,43 @@ class QuickResult:
 Boxes = list[tuple[np.ndarray, np.ndarray]]
 
 
-def sampled_check(data: bytes, workers: int = 1, substeps: int = 2) -> Any:
+Answer = Callable[[bytes, bytes], Any]
+"""A driver: (candidate bytes, the checker's QuerySet bytes) -> a TransitionSet."""
+
+
+def equations_answer(substeps: int = 2) -> Answer:
+    """The built-in equations driver (RK4 × ``substeps``, control held)."""
+    from abfcert.drivers.equations import answer
+
+    return lambda data, queries: answer(data, queries, substeps=substeps)
+
+
+def sampled_check(
+    data: bytes,
+    workers: int = 1,
+    substeps: int = 2,
+    answer: Answer | None = None,
+    keep_transitions: Path | None = None,
+) -> Any:
     """The paper's sampled mode on a candidate that carries its constants: the checker's
-    queries, answered by the built-in equations driver (RK4 × ``substeps``, control held), then
-    the estimate (an :class:`abfcert.api.Certificate`)."""
+    queries, answered by ``answer`` (default: the built-in equations driver), then the
+    estimate (an :class:`abfcert.api.Certificate`); the transitions are copied to
+    ``keep_transitions`` when given."""
+    import shutil
     import tempfile
-    from pathlib import Path
 
     import abfcert
     from abfcert.api import build_settings
     from abfcert.check.sampled import emit_queries
-    from abfcert.drivers.equations import answer
 
+    driver = answer or equations_answer(substeps)
     with tempfile.TemporaryDirectory() as d:
         q = Path(d) / "queries.json"
         emit_queries(data, q)
         t = Path(d) / "transitions.json"
-        t.write_text(answer(data, q.read_bytes(), substeps=substeps).model_dump_json())
+        t.write_text(driver(data, q.read_bytes()).model_dump_json())
+        if keep_transitions is not None:
+            shutil.copyfile(t, keep_transitions)
         return abfcert.check(
             data, settings=build_settings(mode="sampled", workers=workers), transitions=t
         )
@@ -94,12 +116,14 @@ class QuickChecker:
         workers: int = 2,
         safety: float = 2.0,
         substeps: int = 2,
+        answer: Answer | None = None,
     ) -> None:
         from abfcert.check.grid import Grid
 
         self.grid = Grid.build(list(lo), list(hi), list(cells))
         self.workers = workers
         self.substeps = substeps
+        self.answer = answer  # the sampled mode's driver (None: the equations driver)
         self.safety = safety
         empty = (np.empty((0, lo.size)), np.empty((0, lo.size)))
         self._neg: tuple[np.ndarray, np.ndarray] = empty
@@ -143,7 +167,7 @@ class QuickChecker:
 
         t0 = time.perf_counter()
         if mode == "sampled":
-            cert = sampled_check(data, self.workers, self.substeps)
+            cert = sampled_check(data, self.workers, self.substeps, self.answer)
         else:
             cert = abfcert.check(
                 data,

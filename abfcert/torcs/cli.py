@@ -181,15 +181,16 @@ def record(policy: Path, output: Path, track: str, episodes: int, steps: int, se
 )
 @click.option(
     "--mode",
-    type=click.Choice(["grid", "state"]),
+    type=click.Choice(["grid", "local", "state"]),
     default="grid",
     show_default=True,
-    help="grid: nearest recorded transitions; state: place TORCS at each query.",
+    help="grid: nearest recorded transitions; local: affine fit of the nearest recorded "
+    "transitions; state: place TORCS at each query.",
 )
 @click.option(
     "--recorded",
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    help="Recorded transitions (grid mode).",
+    help="Recorded transitions (grid and local modes).",
 )
 @click.option("--track", default="g-track-1", show_default=True)
 @click.option(

@@ -5,6 +5,8 @@
   normalised metric ``Σ ((x_i - q_i) / s_i)²`` (``s`` the policy observation's scales, 0.02
   for curvatures); ``exact`` is false and ``state`` is the recorded state, so the checker
   sees how far the data is.
+- ``local`` (recorded data, no reset): an affine fit of the nearest recorded transitions,
+  evaluated at the query (:func:`answer_local`).
 - ``state`` (beyond the paper): TORCS is placed at each queried state (unqueried path states:
   ``d_e = θ_e = v_y = r = 0``, ``v_x`` = 20 m/s) at a place on the track whose curvature is
   nearest the queried one (or, without curvature in the query, at one of ``locations``
@@ -125,6 +127,60 @@ def answer_grid(query: QuerySet, recorded: TransitionSet) -> TransitionSet:
         next_state=x1[idx].tolist(),
         disturbances=dist_cols,
         disturbance_values=w0[idx].tolist() if dist_cols else None,
+        query=list(range(len(q))),
+        exact=False,
+    )
+
+
+def answer_local(
+    query: QuerySet, recorded: TransitionSet, k: int = 32, ridge: float = 1e-3
+) -> TransitionSet:
+    """Each query answered by a local affine fit of the recorded velocities: the ``k``
+    recorded transitions whose start (state and queried curvatures) is nearest in the scaled
+    metric of :func:`answer_grid`, ``f̂ = (s′ − s)/Δt ≈ c + A z`` fitted by ridge-regularised
+    least squares in the scaled coordinates ``z`` centred on the query, and evaluated there:
+    ``state`` is the query, ``next_state = q + Δt c``. Recorded data only (no reset), like
+    ``grid``; unlike it, nearby queries get different answers, so finite-difference Jacobians
+    of the answers are the fit's slopes instead of differences between unrelated records."""
+    from sklearn.neighbors import KDTree
+
+    cols = _columns(query)
+    dist_cols = _disturbances(query)
+    base = answer_grid(query, recorded)  # validates the columns and dt
+    pick = [recorded.states.index(c) for c in cols]
+    x0 = np.asarray(recorded.state)[:, pick]
+    f = (np.asarray(recorded.next_state)[:, pick] - x0) / recorded.dt
+    q = np.asarray(query.points, dtype=np.float64).reshape(-1, len(cols))
+    scale = np.array([SCALES[c] for c in cols] + [KAPPA_SCALE] * len(dist_cols))
+    key, want = x0, q
+    if dist_cols:
+        assert recorded.disturbance_values is not None and query.disturbance_values is not None
+        w0 = np.asarray(recorded.disturbance_values)[
+            :, [recorded.disturbances.index(w) for w in dist_cols]
+        ]
+        key = np.hstack([x0, w0])
+        want = np.hstack([q, np.asarray(query.disturbance_values, dtype=np.float64)])
+    k = min(k, key.shape[0])
+    dist, idx = KDTree(key / scale).query(want / scale, k=k)
+    z = (key[idx] - want[:, None, :]) / scale  # (Q, k, m)
+    design = np.concatenate([np.ones((*z.shape[:2], 1)), z], axis=2)
+    gram = np.einsum("qki,qkj->qij", design, design) + ridge * np.eye(design.shape[2])
+    rhs = np.einsum("qki,qkj->qij", design, f[idx])
+    coef = np.linalg.solve(gram, rhs)  # (Q, 1 + m, n)
+    f_q = coef[:, 0, :]
+    return TransitionSet(
+        system=query.system,
+        source=(
+            f"abfcert torcs driver, local mode: affine fit of the {k} nearest recorded "
+            f"transitions (scaled L2 over {','.join(cols + dist_cols)}; median distance of the "
+            f"farthest {float(np.median(dist[:, -1])):.3g}) from '{recorded.source[:300]}'"
+        ),
+        states=cols,
+        dt=query.dt,
+        state=q.tolist(),
+        next_state=(q + query.dt * f_q).tolist(),
+        disturbances=dist_cols,
+        disturbance_values=base.disturbance_values,
         query=list(range(len(q))),
         exact=False,
     )
@@ -257,12 +313,13 @@ def answer_file(
     say: Callable[[str], None] = print,
 ) -> TransitionSet:
     q = read_queries(queries)
-    if mode == "grid":
+    if mode in ("grid", "local"):
         if recorded is None:
-            raise InputError("grid mode answers from recorded transitions: give --recorded")
-        return answer_grid(q, read_transitions(recorded))
+            raise InputError(f"{mode} mode answers from recorded transitions: give --recorded")
+        data = read_transitions(recorded)
+        return answer_grid(q, data) if mode == "grid" else answer_local(q, data)
     if mode == "state":
         if policy is None:
             raise InputError("state mode drives the policy: give --policy")
         return answer_state(q, load(policy), track=track, locations=locations, say=say)
-    raise InputError("mode must be 'grid' or 'state'", field="mode")
+    raise InputError("mode must be 'grid', 'local' or 'state'", field="mode")

@@ -1,0 +1,205 @@
+"""Laps with legal perturbations: the paper's way of spreading TORCS data without resets.
+
+TORCS cannot be reset at will in the paper's setting, so safe states beyond the policy's own
+narrow tube are reached the way a driver could: each run starts at a grid position (at rest on
+the centre line), the policy drives ``transient`` steps alone (the start from rest), then
+bursts of noisy commands — the policy's action plus an Ornstein–Uhlenbeck offset on steering
+and throttle for a random ``burst`` steps — alternate with ``recover`` steps of the policy
+alone. Every 20 ms step is recorded with its phase. Only the policy's own steps are
+transitions of the certified closed loop ``ẋ = f(x, π(x))``; the noisy steps only carry the
+car to where the policy's steps start. A run ends after ``steps`` steps or off the track.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from abfcert.schema.transitions import TransitionSet
+from abfcert.torcs import protocol as P
+from abfcert.torcs.bridge import Session, Timeouts
+from abfcert.torcs.evaluate import policy_actor
+from abfcert.torcs.observe import PATH_INDEX, PATH_STATES, commands
+from abfcert.torcs.policy import MlpPolicy
+from abfcert.torcs.race import Race, grid_starts
+
+S = P.S
+DT = 0.02
+CURVATURES = ("kappa", "kappa_10", "kappa_20")
+"""The curvatures the policy reads (the candidate's disturbances)."""
+POLICY, NOISE, TRANSIENT = 0, 1, 2
+"""Phases of a recorded step: the policy after a burst, a noisy burst, the start transient."""
+
+
+@dataclass(frozen=True)
+class PerturbConfig:
+    starts: int = 16  # grid positions spread over the lap (one run each)
+    steps: int = 6000  # 20 ms steps per run at most (2 min)
+    transient: int = 500  # the policy alone first (10 s: the start from rest)
+    burst: tuple[int, int] = (25, 100)  # noisy steps per burst, drawn uniformly
+    recover: int = 250  # the policy alone after each burst (5 s)
+    steer_noise: float = 0.25  # stationary std of the OU steering offset (× steer lock)
+    accel_noise: float = 0.5  # stationary std of the OU pedal offset
+    ou_rate: float = 0.1  # OU mean-reversion per step
+    seed: int = 0
+    offset: float = 0.0  # grid positions shifted by this share of the spacing (held-out runs)
+    track: str = "g-track-1"
+
+
+@dataclass
+class Recording:
+    """Every recorded step: path state, curvatures, next path state, run, phase."""
+
+    state: np.ndarray  # (N, 5) d_e, θ_e, v_x, v_y, r
+    curvature: np.ndarray  # (N, 3) at the start of the step
+    next_state: np.ndarray  # (N, 5)
+    run: np.ndarray  # (N,) int
+    phase: np.ndarray  # (N,) POLICY / NOISE / TRANSIENT
+    simulator_steps: int = 0
+    left_track: list[int] = field(default_factory=list)  # runs that ended off the track
+
+    def select(self, keep: np.ndarray) -> Recording:
+        return Recording(
+            self.state[keep],
+            self.curvature[keep],
+            self.next_state[keep],
+            self.run[keep],
+            self.phase[keep],
+            self.simulator_steps,
+            list(self.left_track),
+        )
+
+    @property
+    def policy_steps(self) -> np.ndarray:
+        """Rows that are transitions of the policy's closed loop (not the noisy bursts)."""
+        return self.phase != NOISE  # type: ignore[no-any-return]
+
+    def transitions(self, source: str) -> TransitionSet:
+        """The closed loop's transitions (the policy's steps) as a TransitionSet."""
+        k = self.policy_steps
+        return TransitionSet(
+            system="torcs",
+            source=source,
+            states=list(PATH_STATES),
+            dt=DT,
+            state=self.state[k].tolist(),
+            next_state=self.next_state[k].tolist(),
+            episode=self.run[k].astype(int).tolist(),
+            disturbances=list(CURVATURES),
+            disturbance_values=self.curvature[k].tolist(),
+        )
+
+    def segments(self) -> list[np.ndarray]:
+        """Row indices of each maximal stretch of policy steps that follows a burst."""
+        out: list[np.ndarray] = []
+        rows = np.arange(self.run.size)
+        for r in np.unique(self.run):
+            idx = rows[self.run == r]
+            ph = self.phase[idx]
+            start = None
+            for j in range(idx.size):
+                if ph[j] == POLICY and (j == 0 or ph[j - 1] == NOISE):
+                    start = j
+                if start is not None and (j + 1 == idx.size or ph[j + 1] != POLICY):
+                    out.append(idx[start : j + 1])
+                    start = None
+        return out
+
+
+def _ou(rng: np.random.Generator, z: np.ndarray, rate: float, std: np.ndarray) -> np.ndarray:
+    """One step of z ← (1 − θ) z + σ √(2θ − θ²) ξ (stationary std σ)."""
+    return (1.0 - rate) * z + std * np.sqrt(2.0 * rate - rate * rate) * rng.standard_normal(2)
+
+
+def schedule(rng: np.random.Generator, cfg: PerturbConfig) -> np.ndarray:
+    """The phase of each step of one run: transient, then bursts and recoveries."""
+    ph = np.full(cfg.steps, POLICY, dtype=np.int8)
+    ph[: cfg.transient] = TRANSIENT
+    t = cfg.transient
+    while t < cfg.steps:
+        n = int(rng.integers(cfg.burst[0], cfg.burst[1] + 1))
+        ph[t : t + n] = NOISE
+        t += n + cfg.recover
+    return ph
+
+
+def record_perturbed(
+    policy: MlpPolicy,
+    cfg: PerturbConfig,
+    *,
+    timeouts: Timeouts | None = None,
+    say: Callable[[str], None] = print,
+) -> Recording:
+    """Drive ``cfg.starts`` runs from grid positions with noise bursts; record every step."""
+    actor = policy_actor(policy)
+    rng = np.random.default_rng(cfg.seed)
+    std = np.array([cfg.steer_noise, cfg.accel_noise])
+    cols: dict[str, list[np.ndarray | int]] = {k: [] for k in ("x", "w", "y", "run", "phase")}
+    left: list[int] = []
+    steps = 0
+    with Session(Race(track=cfg.track), timeouts=timeouts) as probe:
+        length = float(probe.state[S["track_length"]])
+    starts = grid_starts(length, cfg.starts)
+    spacing = (length - 10.0) / cfg.starts
+    for e, start in enumerate(starts):
+        ph = schedule(rng, cfg)
+        z = np.zeros(2)
+        where = float(round(start + cfg.offset * spacing, 1))
+        with Session(Race(track=cfg.track, distance_to_start=where), timeouts=timeouts) as s:
+            x = s.state
+            for t in range(cfg.steps):
+                a = np.asarray(actor(x), dtype=np.float64)
+                if ph[t] == NOISE:
+                    z = _ou(rng, z, cfg.ou_rate, std)
+                    a = np.clip(a + z, -1.0, 1.0)
+                else:
+                    z = np.zeros(2)
+                y = s.step(*commands(a))
+                steps += 1
+                cols["x"].append(x[PATH_INDEX].copy())
+                cols["w"].append(np.array([x[S[c]] for c in CURVATURES]))
+                cols["y"].append(y[PATH_INDEX].copy())
+                cols["run"].append(e)
+                cols["phase"].append(int(ph[t]))
+                x = y
+                if abs(x[S["d_e"]]) > x[S["width"]] / 2 or int(x[S["car_state"]]) & P.CAR_STATE_OUT:
+                    left.append(e)
+                    break
+        say(f"run {e + 1}/{len(starts)} from {where:g} m: {steps} steps so far")
+    return Recording(
+        np.array(cols["x"]),
+        np.array(cols["w"]),
+        np.array(cols["y"]),
+        np.array(cols["run"], dtype=np.int64),
+        np.array(cols["phase"], dtype=np.int8),
+        steps,
+        left,
+    )
+
+
+def save(rec: Recording, path: str) -> None:
+    np.savez_compressed(
+        path,
+        state=rec.state,
+        curvature=rec.curvature,
+        next_state=rec.next_state,
+        run=rec.run,
+        phase=rec.phase,
+        simulator_steps=np.array(rec.simulator_steps),
+        left_track=np.array(rec.left_track, dtype=np.int64),
+    )
+
+
+def load(path: str) -> Recording:
+    with np.load(path) as a:
+        return Recording(
+            a["state"],
+            a["curvature"],
+            a["next_state"],
+            a["run"],
+            a["phase"],
+            int(a["simulator_steps"]),
+            a["left_track"].tolist(),
+        )

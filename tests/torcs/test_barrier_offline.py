@@ -1,0 +1,163 @@
+"""The TORCS row's pipeline on a synthetic recording (no TORCS needed)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from abfcert.learn.adversarial import run_barrier
+from abfcert.learn.instance import TORCS
+from abfcert.learn.presets import torcs_barrier
+from abfcert.learn.runfolder import RunFolder
+from abfcert.schema.transitions import QuerySet
+from abfcert.torcs.barrier import (
+    RowConfig,
+    TorcsSource,
+    closed_loop_rows,
+    initial_box,
+    torcs_instance,
+)
+from abfcert.torcs.driver import answer_local
+from abfcert.torcs.perturbed import NOISE, POLICY, TRANSIENT, PerturbConfig, Recording, schedule
+
+POLICY_JSON = Path(__file__).resolve().parents[2] / "certificates" / "torcs" / "policy.json"
+
+
+def flow(x: np.ndarray) -> np.ndarray:
+    """A stable closed loop in (d_e, θ_e): ḋ = 20 θ, θ̇ = r = −0.2 d − 2 θ (v_x = 20)."""
+    f = np.zeros_like(x)
+    f[:, 0] = 20.0 * x[:, 1]
+    f[:, 1] = -0.2 * x[:, 0] - 2.0 * x[:, 1]
+    return f
+
+
+def synthetic(runs: int = 6, steps: int = 300, seed: int = 0) -> Recording:
+    """Runs of the linear loop from spread starts; the first 40 steps of each are the
+    'transient' from a start near the centre line, then a kick ('noise'), then the policy."""
+    rng = np.random.default_rng(seed)
+    xs, ws, ys, run, phase = [], [], [], [], []
+    for e in range(runs):
+        x = np.array([[rng.uniform(-0.05, 0.05), rng.uniform(-0.01, 0.01), 20.0, 0.0, 0.0]])
+        for t in range(steps):
+            ph = TRANSIENT if t < 40 else NOISE if t < 50 else POLICY
+            f = flow(x)
+            if ph == NOISE:
+                f[:, 1] += rng.uniform(-1.0, 1.0)  # the kick is not the loop's flow
+            y = x + 0.02 * f
+            y[:, 4] = -0.2 * y[:, 0] - 2.0 * y[:, 1]
+            xs.append(x[0])
+            ws.append(rng.uniform(-0.005, 0.0167, size=3))
+            ys.append(y[0])
+            run.append(e)
+            phase.append(ph)
+            x = y
+    return Recording(
+        np.array(xs), np.array(ws), np.array(ys), np.array(run), np.array(phase, np.int8), len(xs)
+    )
+
+
+def test_schedule_and_segments() -> None:
+    cfg = PerturbConfig(steps=400, transient=100, burst=(10, 10), recover=90)
+    ph = schedule(np.random.default_rng(0), cfg)
+    assert (ph[:100] == TRANSIENT).all()
+    assert (ph[100:110] == NOISE).all() and (ph[110:200] == POLICY).all()
+    assert (ph[200:210] == NOISE).all() and (ph[300:310] == NOISE).all()
+    rec = synthetic(runs=2, steps=120)
+    segs = rec.segments()
+    assert len(segs) == 2 and all(s.size == 70 for s in segs)
+    assert (rec.phase[np.concatenate(segs)] == POLICY).all()
+    # the recorded transitions of the loop leave the noisy steps out
+    ts = rec.transitions("test")
+    assert len(ts.state) == int((rec.phase != NOISE).sum())
+
+
+def test_initial_box_is_the_lap_hull_widened() -> None:
+    rec = synthetic()
+    lo, hi = initial_box(rec, TORCS, skip=10, widen=0.5)
+    lap = (rec.phase == TRANSIENT) & (np.arange(rec.run.size) % 300 >= 10)
+    obs = rec.state[lap][:, :2]
+    spread = obs.max(0) - obs.min(0)
+    np.testing.assert_allclose(lo, obs.min(0) - 0.5 * spread)
+    np.testing.assert_allclose(hi, obs.max(0) + 0.5 * spread)
+    assert not closed_loop_rows(rec, 10)[rec.phase == NOISE].any()
+
+
+def test_torcs_instance_sets() -> None:
+    assert TORCS.unsafe_d == pytest.approx(7.5 - 0.97)
+    assert TORCS.domain_hi == (7.25, 1.0) and TORCS.grid == (150, 150)
+    assert TORCS.hidden == ("v_x", "v_y", "r")
+    block = TORCS.system_block()
+    assert block["model"] == "custom" and [c["name"] for c in block["controls"]] == [
+        "steer",
+        "accel",
+    ]
+    assert [d["name"] for d in block["disturbances"]] == ["kappa", "kappa_10", "kappa_20"]
+    assert "steer_lock*steer" in block["equations"]["v_y"] and "delta" not in str(block)
+
+
+def test_local_answers_recover_an_affine_flow() -> None:
+    """On data whose velocity is affine in the state, the local fit is exact at any query
+    (the nearest-record answer is not: it returns the record's own velocity)."""
+    rng = np.random.default_rng(1)
+    x0 = rng.uniform([-1, -0.2, 18, -0.5, -0.3], [1, 0.2, 22, 0.5, 0.3], size=(2000, 5))
+    a = rng.normal(size=(5, 5))
+    x1 = x0 + 0.02 * (x0 @ a.T + 1.0)
+    rec = Recording(x0, np.zeros((2000, 3)), x1, np.zeros(2000, np.int64), np.zeros(2000, np.int8))
+    ts = rec.transitions("affine")
+    q = rng.uniform([-0.5, -0.1, 19, -0.2, -0.1], [0.5, 0.1, 21, 0.2, 0.1], size=(50, 5))
+    qs = QuerySet(
+        candidate_sha256="0" * 64,
+        system="torcs",
+        states=list(ts.states),
+        disturbances=["kappa"],
+        dt=0.02,
+        points=q.tolist(),
+        disturbance_values=np.zeros((50, 1)).tolist(),
+    )
+    out = answer_local(qs, ts, k=24)
+    f = (np.array(out.next_state) - np.array(out.state)) / 0.02
+    np.testing.assert_allclose(np.array(out.state), q)
+    np.testing.assert_allclose(f, q @ a.T + 1.0, rtol=1e-3, atol=1e-2)  # the ridge biases slightly
+    assert out.exact is False and out.query == list(range(50))
+
+
+def test_grid_successors_apply_the_nearest_recorded_displacement() -> None:
+    rec = synthetic()
+    row = RowConfig(transient_skip=10)
+    inst = torcs_instance(rec, row)
+    src = TorcsSource(inst, rec, rec, row, json.loads(POLICY_JSON.read_text()))
+    full = src.synth.full(np.array([[0.3, 0.01], [-0.2, -0.02]]))
+    succ = src.successors(full, None)
+    idx = src.synth.nearest(full[:, :2])
+    move = src.x1[idx, :2] - src.x0[idx, :2]
+    np.testing.assert_allclose(succ[:, 0], full[:, :2] + move)
+
+
+def test_pipeline_on_a_synthetic_recording(tmp_path: Path) -> None:
+    """The barrier loop with the recording as its source, at toy size: the candidate carries
+    the TORCS instance, its sampled constants and the recorded full states, and the final
+    estimate answers every query from the recorded data."""
+    rec = synthetic()
+    row = RowConfig(transient_skip=10, mode="local", per_bin=4)
+    inst = replace(torcs_instance(rec, row), grid=(30, 30))
+    block = json.loads(POLICY_JSON.read_text())
+    src = TorcsSource(inst, rec, synthetic(seed=1), row, block, tmp_path / "t.json")
+    cfg = replace(torcs_barrier(0, toy=True), max_rounds=1)
+    res = run_barrier(
+        cfg, block, RunFolder(tmp_path / "run"), instance=inst, show_progress=False, source=src
+    )
+    cand = res.candidate
+    assert cand["system"]["model"] == "custom" and cand["mode"]["sampled"]["dt"] == 0.02
+    assert cand["hidden"]["dims"] == ["v_x", "v_y", "r"]
+    assert len(cand["samples"]["trajectories"]) > 0
+    p = res.final_sampled.predicate
+    assert p.sampled.cells_without_data == 0
+    assert p.counts.boundary > 0 and p.counts.certified > 0
+    assert cand["claims"]["certified_percent"] == pytest.approx(
+        100.0 * (1.0 - p.epsilon.verdict_value)
+    )
+    assert (tmp_path / "t.json").is_file()
