@@ -132,7 +132,7 @@ def _consistency(
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--system", choices=["kinematic", "dynamic"], default="kinematic")
+    ap.add_argument("--system", choices=["kinematic", "dynamic", "torcs"], default="kinematic")
     ap.add_argument("--policy", type=Path, default=None, help="[certificates/<system>/policy.json]")
     ap.add_argument("--train-policy", action="store_true", help="retrain the SAC policy first")
     ap.add_argument(
@@ -150,8 +150,21 @@ def main() -> None:
     ap.add_argument(
         "--out", type=Path, default=None, help="[benchmarks/results/table1_<system>.json]"
     )
+    ap.add_argument(
+        "--loop-mode",
+        choices=["grid", "local"],
+        default="local",
+        help="torcs: how the loop's sampled checks are answered from the recorded data",
+    )
+    ap.add_argument("--skip-state", action="store_true", help="torcs: no state-reset estimate")
+    ap.add_argument(
+        "--transitions-dir", type=Path, default=None, help="torcs: keep each estimate's answers"
+    )
     args = ap.parse_args()
     system = args.system
+    if system == "torcs":
+        _torcs(args)
+        return
     args.policy = args.policy or ROOT / "certificates" / system / "policy.json"
     args.run_dir = args.run_dir or ROOT / "runs" / f"table1-{system}"
     args.out = args.out or RESULTS / f"table1_{system}.json"
@@ -309,6 +322,23 @@ def main() -> None:
     )
     res["paper"] = PAPERS[system]
     _print(res)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(res, indent=1, allow_nan=False) + "\n")
+    print(f"wrote {args.out}")
+
+
+def _torcs(args: argparse.Namespace) -> None:
+    """The TORCS row (``benchmarks/table1_torcs.py``)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import table1_torcs
+
+    args.policy = args.policy or ROOT / "certificates" / "torcs" / "policy.json"
+    args.run_dir = args.run_dir or ROOT / "runs" / "table1-torcs"
+    args.out = args.out or RESULTS / "table1_torcs.json"
+    res = table1_torcs.run(args, ROOT)
+    table1_torcs.show(res)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=1, allow_nan=False) + "\n")
     print(f"wrote {args.out}")

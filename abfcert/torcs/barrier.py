@@ -48,7 +48,7 @@ class RowConfig:
     )
     transient_skip: int = 250  # steps of each run's start from rest not used (5 s)
     initial_widen: float = 0.5
-    per_bin: int = 12
+    per_bin: int = 40
     # how the sampled mode's queries are answered: grid (the paper's: the nearest recorded
     # transition), local (an affine fit of the nearest recorded ones), state (TORCS placed)
     mode: str = "grid"

@@ -7,7 +7,9 @@ bursts of noisy commands — the policy's action plus an Ornstein–Uhlenbeck of
 and throttle for a random ``burst`` steps — alternate with ``recover`` steps of the policy
 alone. Every 20 ms step is recorded with its phase. Only the policy's own steps are
 transitions of the certified closed loop ``ẋ = f(x, π(x))``; the noisy steps only carry the
-car to where the policy's steps start. A run ends after ``steps`` steps or off the track.
+car to where the policy's steps start. A run ends after ``steps`` steps, off the track, or
+when the car has lost control (|θ_e| > ``max_theta``, or v_x < ``min_speed`` once the start
+transient is over: a spun or stalled car, whose steps are no longer path tracking).
 """
 
 from __future__ import annotations
@@ -40,8 +42,10 @@ class PerturbConfig:
     transient: int = 500  # the policy alone first (10 s: the start from rest)
     burst: tuple[int, int] = (25, 100)  # noisy steps per burst, drawn uniformly
     recover: int = 250  # the policy alone after each burst (5 s)
-    steer_noise: float = 0.25  # stationary std of the OU steering offset (× steer lock)
-    accel_noise: float = 0.5  # stationary std of the OU pedal offset
+    steer_noise: float = 0.2  # stationary std of the OU steering offset (× steer lock)
+    accel_noise: float = 0.3  # stationary std of the OU pedal offset
+    max_theta: float = 0.8  # rad: beyond it the car has spun
+    min_speed: float = 10.0  # m/s after the transient: below it the car has stalled
     ou_rate: float = 0.1  # OU mean-reversion per step
     seed: int = 0
     offset: float = 0.0  # grid positions shifted by this share of the spacing (held-out runs)
@@ -58,7 +62,7 @@ class Recording:
     run: np.ndarray  # (N,) int
     phase: np.ndarray  # (N,) POLICY / NOISE / TRANSIENT
     simulator_steps: int = 0
-    left_track: list[int] = field(default_factory=list)  # runs that ended off the track
+    left_track: list[int] = field(default_factory=list)  # runs that ended early (lost)
 
     def select(self, keep: np.ndarray) -> Recording:
         return Recording(
@@ -125,6 +129,13 @@ def schedule(rng: np.random.Generator, cfg: PerturbConfig) -> np.ndarray:
     return ph
 
 
+def _lost(x: np.ndarray, cfg: PerturbConfig, t: int) -> bool:
+    """Off the track, out of the race, spun, or stalled after the transient."""
+    off = abs(x[S["d_e"]]) > x[S["width"]] / 2 or bool(int(x[S["car_state"]]) & P.CAR_STATE_OUT)
+    spun = abs(x[S["theta_e"]]) > cfg.max_theta
+    return off or spun or (t >= cfg.transient and x[S["v_x"]] < cfg.min_speed)
+
+
 def record_perturbed(
     policy: MlpPolicy,
     cfg: PerturbConfig,
@@ -164,7 +175,7 @@ def record_perturbed(
                 cols["run"].append(e)
                 cols["phase"].append(int(ph[t]))
                 x = y
-                if abs(x[S["d_e"]]) > x[S["width"]] / 2 or int(x[S["car_state"]]) & P.CAR_STATE_OUT:
+                if _lost(x, cfg, t):
                     left.append(e)
                     break
         say(f"run {e + 1}/{len(starts)} from {where:g} m: {steps} steps so far")

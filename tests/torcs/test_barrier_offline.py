@@ -161,3 +161,43 @@ def test_pipeline_on_a_synthetic_recording(tmp_path: Path) -> None:
         100.0 * (1.0 - p.epsilon.verdict_value)
     )
     assert (tmp_path / "t.json").is_file()
+
+
+def test_simulator_exits_are_located_and_matched_to_cells() -> None:
+    """A recovery leaving {B ≥ 0} (B = tanh(0.5 − d) + tanh(0.5 + d) − 0.5 here, zero at
+    |d| = atanh-solved d₀ ≈ 0.99) is an exit at d₀, matched to the cell there; whether it counts as through a certified cell follows the
+    status array."""
+    from abfcert.check.grid import Grid
+    from abfcert.check.status import CERTIFIED, UNDECIDED
+    from abfcert.torcs.rowcheck import cell_of, simulator_exits
+
+    rec = synthetic(runs=3)
+    rec.state[:, 0] = 0.1
+    rec.state[rec.run == 0, 0] = np.linspace(0.0, 2.0, int((rec.run == 0).sum()))
+    rec.next_state[:, 0] = rec.state[:, 0]
+    barrier = {
+        "inputs": [
+            {"source": "d_e", "offset": 0.0, "scale": 1.0},
+            {"source": "theta_e", "offset": 0.0, "scale": 1.0},
+        ],
+        "layers": [
+            {"weights": [[1.0, 0.0], [-1.0, 0.0]], "bias": [-0.5, -0.5], "activation": "tanh"},
+            {"weights": [[-1.0, -1.0]], "bias": [-0.5], "activation": "identity"},
+        ],
+    }
+    cand = {
+        "domain": {"lo": [-7.25, -1.0], "hi": [7.25, 1.0]},
+        "grid": {"cells": [150, 150]},
+        "barrier": barrier,
+    }
+    grid = Grid.build([-7.25, -1.0], [7.25, 1.0], [150, 150])
+    status = np.full(grid.n_cells, UNDECIDED, dtype=np.int8)
+    out = simulator_exits(cand, status, rec, TORCS)
+    assert out["started_inside"] == out["recoveries"] == 3
+    assert out["exits"] == 1 and out["exits_through_uncertified_cells"] == 1
+    point = np.array(out["crossings"][0]["point"])
+    d = np.linspace(0.0, 2.0, 200001)
+    d0 = d[np.argmin(np.abs(np.tanh(0.5 - d) + np.tanh(0.5 + d) - 0.5))]
+    assert abs(point[0] - d0) < 2e-3  # linear interpolation over a 6.7 mm step
+    status[cell_of(grid, point[None, :])] = CERTIFIED
+    assert simulator_exits(cand, status, rec, TORCS)["exits_through_certified_cells"] == 1
