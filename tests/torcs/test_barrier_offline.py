@@ -165,8 +165,8 @@ def test_pipeline_on_a_synthetic_recording(tmp_path: Path) -> None:
 
 def test_simulator_exits_are_located_and_matched_to_cells() -> None:
     """A recovery leaving {B ≥ 0} (B = tanh(0.5 − d) + tanh(0.5 + d) − 0.5 here, zero at
-    |d| = atanh-solved d₀ ≈ 0.99) is an exit at d₀, matched to the cell there; whether it counts as through a certified cell follows the
-    status array."""
+    some d₀ ≈ 1) is an exit at d₀, matched to the cell there; whether it counts as through a
+    certified cell follows the status array."""
     from abfcert.check.grid import Grid
     from abfcert.check.status import CERTIFIED, UNDECIDED
     from abfcert.torcs.rowcheck import cell_of, simulator_exits
