@@ -158,6 +158,10 @@ def main() -> None:
     )
     ap.add_argument("--skip-state", action="store_true", help="torcs: no state-reset estimate")
     ap.add_argument(
+        "--reset-loop", action="store_true", help="torcs: also the loop with state resets"
+    )
+    ap.add_argument("--write-reset-candidate", type=Path, default=None, help="torcs: its candidate")
+    ap.add_argument(
         "--transitions-dir", type=Path, default=None, help="torcs: keep each estimate's answers"
     )
     args = ap.parse_args()

@@ -53,8 +53,8 @@ def _estimate(src: Any, data: bytes, mode: str, keep: Path | None) -> tuple[dict
     dist = query_distances(data, tdata)
     p = cert.predicate
     return {
-        "certified_percent": _pct(p.epsilon.verdict_value),
-        "certified_percent_cells": _pct(p.epsilon.cells),
+        "certified_percent": _pct(p.epsilon.cells),
+        "certified_percent_worst_class": _pct(p.epsilon.verdict_value),
         "certified_percent_per_class": {c.dim: _pct(c.epsilon) for c in p.epsilon.per_class},
         "verdict": f"{p.verdict.evidence} {p.verdict.klass}",
         "counts": p.counts.model_dump(),
@@ -147,7 +147,11 @@ def run(args: Any, root: Path) -> dict[str, Any]:
     certs: dict[str, Any] = {}
     modes = ("grid", "local") if args.skip_state else ("grid", "local", "state")
     for mode in modes:
-        keep = None if args.transitions_dir is None else args.transitions_dir / f"{mode}.json"
+        keep = (
+            None
+            if args.transitions_dir is None
+            else args.transitions_dir / f"{mode}.transitions.json"
+        )
         t = time.perf_counter()
         estimates[mode], certs[mode] = _estimate(src, data, mode, keep)
         stages[f"estimate_{mode}"] = round(time.perf_counter() - t, 1)
@@ -199,6 +203,10 @@ def run(args: Any, root: Path) -> dict[str, Any]:
         for mode in certs
     }
     stages["closed_loop"] = round(time.perf_counter() - t, 1)
+    if args.reset_loop:
+        t = time.perf_counter()
+        res["state_reset_loop"] = _reset_loop(args, block, cfg, row, src)
+        stages["state_reset_loop"] = round(time.perf_counter() - t, 1)
     res["stage_seconds"] = stages
     res["total_seconds"] = round(time.perf_counter() - t0, 1)
     res["load_average_1min_end"] = os.getloadavg()[0]
@@ -207,6 +215,47 @@ def run(args: Any, root: Path) -> dict[str, Any]:
     )
     res["paper"] = PAPER
     return res
+
+
+def _reset_loop(args: Any, block: dict[str, Any], cfg: Any, row: Any, src: Any) -> dict[str, Any]:
+    """Beyond the paper: the same loop on the same recordings with every check's queries and
+    every counterexample's successor answered by placing TORCS at the state."""
+    from abfcert.torcs.barrier import run_row
+    from abfcert.torcs.rowcheck import query_distances, simulator_exits
+
+    keep = None if args.transitions_dir is None else args.transitions_dir / "reset.transitions.json"
+    out = run_row(
+        block,
+        cfg,
+        replace(row, mode="state", successor_mode="state"),
+        args.run_dir / "state-reset-loop",
+        data=args.run_dir / "torcs-train.npz",
+        keep_transitions=keep,
+        command="benchmarks/reproduce_table1.py --system torcs --reset-loop",
+    )
+    br = out.run
+    if args.write_reset_candidate:
+        args.write_reset_candidate.write_bytes(br.data)
+    p = br.final_sampled.predicate
+    dist = query_distances(br.data, out.source.answered[-1].model_dump_json().encode())
+    return {
+        **_rounds(br.rounds, br.best_round, br.stage_seconds, br.prepare_stats),
+        "certified_percent": _pct(p.epsilon.cells),
+        "certified_percent_worst_class": _pct(p.epsilon.verdict_value),
+        "certified_percent_per_class": {c.dim: _pct(c.epsilon) for c in p.epsilon.per_class},
+        "verdict": f"{p.verdict.evidence} {p.verdict.klass}",
+        "counts": p.counts.model_dump(),
+        "queries": len(out.source.answered[-1].state),
+        "median_query_distance": float(np.median(dist)) if dist.size else None,
+        "constant_checks": [c.model_dump(mode="json") for c in p.sampled.constant_checks],
+        "safe_holdout_inside_percent": None
+        if p.separation.safe_holdout_inside.share is None
+        else round(100 * p.separation.safe_holdout_inside.share, 3),
+        "closed_loop": simulator_exits(
+            br.candidate, br.final_sampled.result.cells.status, src.holdout, out.instance
+        ),
+        "stage_seconds": br.stage_seconds,
+    }
 
 
 def show(r: dict[str, Any]) -> None:
@@ -225,6 +274,12 @@ def show(r: dict[str, Any]) -> None:
     print(f"{'TORCS':32s} {'paper':>14s} {'abfcert':>14s}")
     for name, a, b in rows:
         print(f"{name:32s} {a!s:>14s} {b!s:>14s}")
+    if "state_reset_loop" in r:
+        s = r["state_reset_loop"]
+        print(
+            f"{'state-reset loop: certified %':32s} {'–':>14s} {s['certified_percent']!s:>14s} "
+            f"(worst class {s['certified_percent_worst_class']}, {s['rounds']} rounds, {s['seconds_per_round']} s each)"
+        )
     for mode, c in r["closed_loop"].items():
         print(
             f"simulator recoveries ({mode} cells): {c['started_inside']} start in B ≥ 0, "

@@ -33,15 +33,17 @@ DYNAMIC_SAMPLED = (
 # Δt = 20 ms, the simulator's control period (the robot is called every 10 physics steps);
 # δ, the Jacobian step: 2 cm / 0.02 rad (a fifth of a d_e cell, 1.5 θ_e cells); recorded
 # answers start at the nearest recorded state, so the step the checker divides by is the
-# recorded one; L ≥ ‖ẍ‖ over (d_e, θ_e): the checker compares it with max |J f̂ · f̂| of the
-# answers; K ≥ |∂²f| over (d_e, θ_e): |∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 25 for the
+# recorded one; L ≥ ‖ẍ‖ over (d_e, θ_e): the largest second difference ‖(f̂_{t+1} − f̂_t)/Δt‖
+# along the recorded closed-loop steps of the shipped run is 24.1 (99.9 % ≤ 15.5; the checker
+# also compares L with max |J f̂ · f̂| of the answers, which the Jacobian's noise inflates);
+# K ≥ |∂²f| over (d_e, θ_e): |∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 25 for the
 # recorded speeds (v_x ≤ 23 m/s, |v_y| ≤ 5 m/s); max_query_distance: a recorded answer is used
 # when its start is within 0.5 of the query in the checker's max-norm metric (domain widths
 # for d_e, θ_e; m/s and rad/s for the hidden states).
 TORCS_SAMPLED = (
     ("dt", 0.02),
     ("jacobian_step", 0.02),
-    ("accel_bound", 15.0),
+    ("accel_bound", 25.0),
     ("second_order_bound", 25.0),
     ("max_query_distance", 0.5),
 )

@@ -6,7 +6,8 @@ The barrier pipeline of :mod:`abfcert.learn.adversarial` with the simulator as i
 * **recorded data** (:mod:`abfcert.torcs.perturbed`): runs from grid positions with noisy
   bursts, then the policy; only the policy's own 20 ms steps are transitions of the loop;
 * **safe states X_s**: those steps (the first ``transient_skip`` of each run, the start from
-  rest, left out), thinned to ``per_bin`` per cell of the 150 × 150 grid, with the recorded
+  rest, left out, and the last stretch of a run that lost the car: :func:`doomed_rows`),
+  thinned to ``per_bin`` per cell of the 150 × 150 grid, with the recorded
   successor of each; **unsafe** by kNN (:func:`abfcert.learn.knn.sample_unsafe`);
 * **initial set**: the box of (d_e, θ_e) over the policy's own laps — the transient steps
   after ``transient_skip``, before the first burst — widened by ``initial_widen`` of its
@@ -72,12 +73,30 @@ def closed_loop_rows(rec: Recording, skip: int) -> np.ndarray:
     return (rec.phase != NOISE) & (step_in_run(rec) >= skip)  # type: ignore[no-any-return]
 
 
+def doomed_rows(rec: Recording) -> np.ndarray:
+    """Rows of the last stretch of each run that ended early (lost control or off the track):
+    the steps after its last noisy one. The policy drove them and lost the car, so they are
+    true transitions (answers may use them) but not safe states."""
+    out = np.zeros(rec.run.size, dtype=bool)
+    for r in rec.left_track:
+        k = np.flatnonzero(rec.run == r)
+        noisy = np.flatnonzero(rec.phase[k] == NOISE)
+        out[k[noisy[-1] + 1 :] if noisy.size else k] = True
+    return out
+
+
+def safe_rows(rec: Recording, skip: int) -> np.ndarray:
+    """The policy's transitions after the start from rest that did not end in a loss."""
+    return closed_loop_rows(rec, skip) & ~doomed_rows(rec)  # type: ignore[no-any-return]
+
+
 def initial_box(
     rec: Recording, instance: Instance, skip: int, widen: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """The box of the observed states of the policy's own laps (transient steps after the
-    start from rest, before any burst), widened by ``widen`` of the spread on each side."""
-    lap = (rec.phase == TRANSIENT) & (step_in_run(rec) >= skip)
+    start from rest, before any burst, in runs that did not lose the car there), widened by
+    ``widen`` of the spread on each side."""
+    lap = (rec.phase == TRANSIENT) & (step_in_run(rec) >= skip) & ~doomed_rows(rec)
     if not lap.any():
         raise ValueError("no lap states after the start transient: record longer transients")
     obs = instance.observe(rec.state[lap])
@@ -138,7 +157,8 @@ class TorcsSource:
     def prepare(
         self, cfg: BarrierConfig, instance: Instance, rng: np.random.Generator
     ) -> tuple[TrainingSet, np.ndarray, dict[str, Any], np.ndarray]:
-        both = np.hstack([self.x0, self.x1])
+        keep = safe_rows(self.rec, self.row.transient_skip)
+        both = np.hstack([self.rec.state[keep], self.rec.next_state[keep]])
         thin = thin_uniform(
             rng, both, instance.lo, instance.hi, instance.grid[0], self.row.per_bin,
             instance.obs_columns,
@@ -171,11 +191,12 @@ class TorcsSource:
             ),
             instance.dt,
         )
-        holdout = self.holdout.state[closed_loop_rows(self.holdout, self.row.transient_skip)]
+        holdout = self.holdout.state[safe_rows(self.holdout, self.row.transient_skip)]
         stats = {
             "simulator_steps": self.rec.simulator_steps,
             "closed_loop_transitions": int(self.x0.shape[0]),
-            "runs_left_track": len(self.rec.left_track),
+            "runs_lost": len(self.rec.left_track),
+            "doomed_transitions": int(doomed_rows(self.rec).sum()),
             "thinned_pool": int(thin.shape[0]),
             "n_safe_recorded": int(xs.shape[0]),
             "n_unsafe_knn": int(xu.shape[0]),

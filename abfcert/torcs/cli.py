@@ -220,5 +220,77 @@ def answer(
     click.echo(f"{len(ts.state)} transitions ({'exact' if ts.exact else 'nearest'}) -> {output}")
 
 
+@torcs.command()
+@click.option(
+    "--policy", type=click.Path(exists=True, dir_okay=False, path_type=Path), required=True
+)
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True)
+@click.option(
+    "--transitions",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the final estimate's answers here (default: OUTPUT with .transitions.json).",
+)
+@click.option(
+    "--run-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("runs/torcs-0"),
+    show_default=True,
+    help="Run folder (the recorded runs are kept and reused).",
+)
+@click.option(
+    "--mode",
+    type=click.Choice(["grid", "local", "state"]),
+    default="local",
+    show_default=True,
+    help="How the sampled checks are answered: nearest recorded transition, local fit of the "
+    "recorded ones, or TORCS placed at each query.",
+)
+@click.option("--seed", default=0, show_default=True)
+@click.option("--rounds", type=int, default=None, help="Adversarial rounds at most.")
+@click.option("--toy", is_flag=True, help="Toy sizes (smoke runs).")
+@_one_line_errors
+def barrier(
+    policy: Path,
+    output: Path,
+    transitions: Path | None,
+    run_dir: Path,
+    mode: str,
+    seed: int,
+    rounds: int | None,
+    toy: bool,
+) -> None:
+    """Learn and estimate a barrier over (d_e, θ_e) for POLICY from TORCS's transitions."""
+    from dataclasses import replace
+
+    from abfcert.learn.presets import torcs_barrier
+    from abfcert.torcs.barrier import RowConfig, run_row
+    from abfcert.torcs.perturbed import PerturbConfig
+
+    cfg = torcs_barrier(seed, toy=toy)
+    if rounds is not None:
+        cfg = replace(cfg, max_rounds=rounds)
+    row = RowConfig(mode=mode)
+    if toy:
+        short = PerturbConfig(starts=2, steps=1500)
+        row = replace(row, train=short, holdout=replace(short, starts=1, seed=1, offset=0.5))
+    keep = transitions or output.with_suffix(".transitions.json")
+    out = run_row(
+        json.loads(policy.read_text()),
+        cfg,
+        row,
+        run_dir,
+        keep_transitions=keep,
+        command=" ".join(sys.argv),
+        say=_say,
+    )
+    output.write_bytes(out.run.data)
+    p = out.run.final_sampled.predicate
+    v = p.epsilon.verdict_value
+    click.echo(
+        f"{output}: estimated certified {'n/a' if v is None else f'{100 * (1 - v):.2f} %'} "
+        f"({p.counts.certified} of {p.counts.boundary} boundary cells); answers -> {keep}"
+    )
+
+
 def main() -> None:
     torcs(prog_name="python -m abfcert.torcs")
