@@ -1,5 +1,7 @@
 """Table 1 of the paper, kinematic or dynamic row: our pipeline beside the paper's numbers.
 
+(``--system torcs``: the TORCS row on the real simulator, see ``benchmarks/table1_torcs.py``.)
+
 Runs the barrier pipeline (kNN sampling, barrier training, adversarial rounds, final check) on
 the shipped policy (``certificates/<system>/policy.json``; ``--train-policy`` retrains it),
 at the paper's sizes (kinematic: N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u =

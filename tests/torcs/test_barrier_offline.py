@@ -201,3 +201,33 @@ def test_simulator_exits_are_located_and_matched_to_cells() -> None:
     assert abs(point[0] - d0) < 2e-3  # linear interpolation over a 6.7 mm step
     status[cell_of(grid, point[None, :])] = CERTIFIED
     assert simulator_exits(cand, status, rec, TORCS)["exits_through_certified_cells"] == 1
+
+
+def test_answer_cli_local_mode(tmp_path: Path) -> None:
+    """``answer --mode local`` answers every query at the query itself from recorded data;
+    without ``--recorded`` it is a one-line error, exit 2."""
+    from click.testing import CliRunner
+
+    from abfcert.torcs.cli import torcs
+
+    rec = synthetic()
+    ts = rec.transitions("synthetic")
+    (tmp_path / "rec.json").write_text(ts.model_dump_json())
+    q = QuerySet(
+        candidate_sha256="0" * 64,
+        system="torcs",
+        states=list(ts.states),
+        disturbances=["kappa", "kappa_10", "kappa_20"],
+        dt=0.02,
+        points=ts.state[:7],
+        disturbance_values=[[0.0, 0.0, 0.0]] * 7,
+    )
+    (tmp_path / "q.json").write_text(q.model_dump_json())
+    args = ["answer", str(tmp_path / "q.json"), "--mode", "local", "-o", str(tmp_path / "t.json")]
+    missing = CliRunner().invoke(torcs, args)
+    assert missing.exit_code == 2 and "give --recorded" in missing.output
+    assert not (tmp_path / "t.json").exists()
+    ok = CliRunner().invoke(torcs, [*args, "--recorded", str(tmp_path / "rec.json")])
+    assert ok.exit_code == 0, ok.output
+    out = json.loads((tmp_path / "t.json").read_text())
+    assert out["exact"] is False and out["state"] == ts.state[:7] and out["query"] == list(range(7))
