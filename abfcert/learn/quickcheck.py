@@ -84,11 +84,11 @@ def sampled_check(
     queries, answered by ``answer`` (default: the built-in equations driver), then the
     estimate (an :class:`abfcert.api.Certificate`); the transitions are copied to
     ``keep_transitions`` when given."""
-    import shutil
     import tempfile
 
     import abfcert
     from abfcert.api import build_settings
+    from abfcert.attest import write_atomic
     from abfcert.check.sampled import emit_queries
 
     driver = answer or equations_answer(substeps)
@@ -98,7 +98,7 @@ def sampled_check(
         t = Path(d) / "transitions.json"
         t.write_text(driver(data, q.read_bytes()).model_dump_json())
         if keep_transitions is not None:
-            shutil.copyfile(t, keep_transitions)
+            write_atomic(keep_transitions, t.read_bytes())
         return abfcert.check(
             data, settings=build_settings(mode="sampled", workers=workers), transitions=t
         )

@@ -262,6 +262,7 @@ def barrier(
     """Learn and estimate a barrier over (d_e, θ_e) for POLICY from TORCS's transitions."""
     from dataclasses import replace
 
+    from abfcert.attest import write_atomic
     from abfcert.learn.presets import torcs_barrier
     from abfcert.torcs.barrier import RowConfig, run_row
     from abfcert.torcs.perturbed import PerturbConfig
@@ -274,6 +275,8 @@ def barrier(
         short = PerturbConfig(starts=2, steps=1500)
         row = replace(row, train=short, holdout=replace(short, starts=1, seed=1, offset=0.5))
     keep = transitions or output.with_suffix(".transitions.json")
+    for path in (output, keep):
+        path.parent.mkdir(parents=True, exist_ok=True)
     out = run_row(
         json.loads(policy.read_text()),
         cfg,
@@ -283,12 +286,13 @@ def barrier(
         command=" ".join(sys.argv),
         say=_say,
     )
-    output.write_bytes(out.run.data)
+    write_atomic(output, out.run.data)
     p = out.run.final_sampled.predicate
-    v = p.epsilon.verdict_value
+    cells, worst = p.epsilon.cells, p.epsilon.verdict_value
     click.echo(
-        f"{output}: estimated certified {'n/a' if v is None else f'{100 * (1 - v):.2f} %'} "
-        f"({p.counts.certified} of {p.counts.boundary} boundary cells); answers -> {keep}"
+        f"{output}: estimated certified {'n/a' if cells is None else f'{100 * (1 - cells):.2f} %'} "
+        f"of the boundary cells ({p.counts.certified} of {p.counts.boundary}; worst orientation "
+        f"class {'n/a' if worst is None else f'{100 * (1 - worst):.2f} %'}); answers -> {keep}"
     )
 
 
