@@ -243,13 +243,121 @@ def train(
 @click.option("--system", type=click.Choice(SYSTEMS), required=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
 @click.option(
+    "--algo", type=click.Choice(("sac", "ppo")), default="sac", show_default=True, help="trainer"
+)
+@click.option(
     "--steps", type=click.IntRange(1000, None), default=None, help="SAC steps [default: 50000]"
 )
+@click.option(
+    "--guided",
+    is_flag=True,
+    help="PPO only: start episodes from the barrier's boundary cells (uncertified first)",
+)
+@click.option(
+    "--updates", type=click.IntRange(1, None), default=None, help="PPO updates [default: 300]"
+)
+@click.option(
+    "--guide-after",
+    type=click.IntRange(0, None),
+    default=150,
+    show_default=True,
+    help="PPO: updates before the first barrier (K)",
+)
+@click.option(
+    "--refresh-every",
+    type=click.IntRange(1, None),
+    default=50,
+    show_default=True,
+    help="PPO: updates between barrier refreshes (M)",
+)
+@click.option(
+    "--p-cells",
+    type=click.FloatRange(0.0, 1.0),
+    default=0.3,
+    show_default=True,
+    help="PPO: probability an episode starts in the boundary cells",
+)
+@click.option("--run-dir", type=click.Path(file_okay=False), default=None)
 @click.option("--seed", type=int, default=1, show_default=True)
 @click.option("--toy", is_flag=True, hidden=True, help="toy sizes (tests, smoke runs)")
-def train_policy_cmd(system: str, output: str, steps: int | None, seed: int, toy: bool) -> None:
-    """Stage 1: SAC (2×128 ReLU actor); writes the controller block and its training log."""
-    _policy_stage(Path(output), steps, seed, toy, _system(system))
+def train_policy_cmd(
+    system: str,
+    output: str,
+    algo: str,
+    steps: int | None,
+    guided: bool,
+    updates: int | None,
+    guide_after: int,
+    refresh_every: int,
+    p_cells: float,
+    run_dir: str | None,
+    seed: int,
+    toy: bool,
+) -> None:
+    """Stage 1: SAC (2×128 ReLU actor), or PPO (2×128 ReLU actor; --guided: barrier-guided
+    resets, paper Fig. 5b); writes the controller block and its training log."""
+    sysname = _system(system)
+    if algo == "sac":
+        if guided or updates is not None:
+            raise InputError("--guided and --updates need --algo ppo")
+        _policy_stage(Path(output), steps, seed, toy, sysname)
+        return
+    if steps is not None:
+        raise InputError("--steps is SAC's; PPO counts --updates")
+    if sysname != "kinematic":
+        raise InputError(
+            "--algo ppo supports --system kinematic only (the dynamic row is not measured)"
+        )
+    _ppo_stage(
+        Path(output), seed, toy, guided, updates, guide_after, refresh_every, p_cells, run_dir
+    )
+
+
+def _ppo_stage(
+    out: Path,
+    seed: int,
+    toy: bool,
+    guided: bool,
+    updates: int | None,
+    guide_after: int,
+    refresh_every: int,
+    p_cells: float,
+    run_dir: str | None,
+) -> None:
+    from abfcert.learn import presets
+    from abfcert.learn.policy import save_policy
+    from abfcert.learn.ppo import PPOConfig, train_ppo
+    from abfcert.learn.progress import say
+
+    cfg = PPOConfig(
+        seed=seed,
+        guided=guided,
+        guide_after=guide_after,
+        refresh_every=refresh_every,
+        p_cells=p_cells,
+    )
+    if toy:  # toy sizes: a few short updates, a small evaluation set
+        cfg = replace(
+            cfg,
+            updates=4,
+            n_steps=64,
+            batch_size=32,
+            n_epochs=2,
+            eval_every=2,
+            eval_episodes=4,
+            eval_steps=50,
+        )
+    if updates is not None:
+        cfg = replace(cfg, updates=updates)
+    g = presets.ppo_guidance(seed, 1, run_dir or f"runs/ppo-{seed}")
+    block, log = train_ppo(cfg, presets.KINEMATIC, g if guided else None)
+    save_policy(out, block, log, _command())
+    m = log["final_metrics"]
+    say(
+        f"policy: {out} (PPO{' guided' if guided else ''}, {cfg.updates} updates of {cfg.n_steps} steps: "
+        f"mean return {m['mean_return']:.1f} on the evaluation set, failed {m['failed_share']:.0%}; "
+        f"{len(log['guidance_events'])} barrier refreshes; {log['wall_seconds']:.0f} s)"
+    )
 
 
 @train.command("barrier")

@@ -2,8 +2,8 @@
 
 Exactly the semantics the checker bounds: network input ``(source − offset)/scale`` with each
 source a column of the variable table (the states, then the curvature κ), layers
-``σ(W z + b)`` (W out × in), then ``u_j = low_j + (tanh(y_j) + 1)(high_j − low_j)/2`` and the
-clip to the actuator box.
+``σ(W z + b)`` (W out × in), then with ``squash = tanh`` ``u_j = low_j + (tanh(y_j) +
+1)(high_j − low_j)/2`` (with ``none``, ``u_j = y_j``) and the clip to the actuator box.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ class Controller:
     order: tuple[int, ...]  # network output j drives control order[j]
     u_low: np.ndarray
     u_high: np.ndarray
+    squash: str = "tanh"
 
     @staticmethod
     def from_block(
@@ -52,17 +53,20 @@ class Controller:
             )
             for l in block["layers"]
         )
-        out = block["output"]
+        out = block.get("output", {})
+        squash = out.get("squash", "none")
+        nan = np.full(len(block["controls"]), np.nan)
         return Controller(
             tuple(variables.index(m["source"]) for m in inputs),
             np.array([m.get("offset", 0.0) for m in inputs], dtype=np.float64),
             np.array([m.get("scale", 1.0) for m in inputs], dtype=np.float64),
             layers,
-            np.array(out["low"], dtype=np.float64),
-            np.array(out["high"], dtype=np.float64),
+            np.array(out["low"], dtype=np.float64) if squash == "tanh" else nan,
+            np.array(out["high"], dtype=np.float64) if squash == "tanh" else nan,
             tuple(controls.index(c) for c in block["controls"]),
             np.asarray(u_low, dtype=np.float64),
             np.asarray(u_high, dtype=np.float64),
+            squash,
         )
 
     def raw(self, x: np.ndarray, kappa: np.ndarray | None = None) -> np.ndarray:
@@ -78,6 +82,8 @@ class Controller:
         z = (var[:, list(self.columns)] - self.offset) / self.scale
         for w, b, act in self.layers:
             z = _ACT[act](z @ w.T + b)
+        if self.squash == "none":
+            return z  # type: ignore[no-any-return]
         return self.low + (np.tanh(z) + 1.0) * (0.5 * (self.high - self.low))  # type: ignore[no-any-return]
 
     def __call__(self, x: np.ndarray, kappa: np.ndarray | None = None) -> np.ndarray:

@@ -5,6 +5,7 @@ same pipeline at sizes that run in seconds (tests, smoke runs)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 from abfcert.learn.adversarial import BarrierConfig
 from abfcert.learn.hiddenbox import HiddenBoxConfig
@@ -139,3 +140,18 @@ def _dynamic_toy(seed: int, workers: int) -> Preset:
             trajectories=3,
         ),
     )
+
+
+# PPO (issue 16): the guided arm's barrier pipeline runs on the toy preset's sizes (600 safe +
+# 600 kNN unsafe states, 64 tanh units, 2 adversarial rounds) over a 30 × 30 × 8 grid
+# (7,200 cells; the full kinematic grid has 742,500): ~10–15 s a refresh on this machine.
+PPO_GUIDE_GRID = (30, 30, 8)
+
+
+def ppo_guidance(seed: int = 0, workers: int = 1, run_dir: str = "runs/ppo") -> Any:
+    """The reduced barrier pipeline guided PPO runs (kinematic)."""
+    from pathlib import Path
+
+    from abfcert.learn.ppo import Guidance
+
+    return Guidance(toy(seed, workers).barrier, PPO_GUIDE_GRID, Path(run_dir))
