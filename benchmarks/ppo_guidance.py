@@ -36,8 +36,10 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "benchmarks" / "results" / "ppo_guidance.json"
-FIG = ROOT / "benchmarks" / "results" / "ppo_guidance.png"
+OUT = Path(
+    os.environ.get("PPO_GUIDANCE_OUT", ROOT / "benchmarks" / "results" / "ppo_guidance.json")
+)
+FIG = OUT.with_suffix(".png")
 GRID = (30, 30, 8)  # the reduced barrier grid (7,200 cells; the paper's 742,500)
 
 
@@ -125,13 +127,43 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         ("final_return", lambda r: r["final_return"]),
         ("final_failed_share", lambda r: r["final_failed_share"]),
         ("epsilon", lambda r: r["final_barrier"]["epsilon"]),
+        (
+            "uncertified_share",
+            lambda r: (
+                r["final_barrier"]["uncertified_cells"]
+                / max(1, r["final_barrier"]["boundary_cells"])
+            ),
+        ),
         ("escape_rate", lambda r: r["final_barrier"]["escape_rate"]),
     ):
         a = [get(r) for r in by["plain"] if get(r) is not None]
         b = [get(r) for r in by["guided"] if get(r) is not None]
         if a and b:
             out[key] = compare(a, b)
+    out["note"] = note(out)
     return out
+
+
+def note(s: dict[str, Any]) -> str:
+    """Whether guidance helped on the final return, by how much, with what confidence."""
+    r = s.get("final_return")
+    if r is None or "bootstrap_ci95" not in r:
+        return "too few runs for a comparison"
+    lo, hi = r["bootstrap_ci95"]
+    d = r["difference"]
+    verdict = (
+        "guidance helped"
+        if lo > 0
+        else "guidance hurt"
+        if hi < 0
+        else "no detectable effect of guidance (the 95 % CI of the difference contains 0)"
+    )
+    n = s["runs_per_arm"]
+    return (
+        f"final mean return, guided − plain: {d:+.1f} (plain {r['plain_mean']:.1f}, guided "
+        f"{r['guided_mean']:.1f}; {n['plain']} vs {n['guided']} seeds; bootstrap 95 % CI "
+        f"[{lo:+.1f}, {hi:+.1f}], Welch t = {r['welch_t']:.2f}, p = {r['welch_p']:.2f}): {verdict}"
+    )
 
 
 def figure(runs: list[dict[str, Any]], path: Path) -> None:
@@ -181,7 +213,19 @@ def main() -> None:
     ap.add_argument("--refresh-every", type=int, default=25)
     ap.add_argument("--p-cells", type=float, default=0.3)
     ap.add_argument("--eval-every", type=int, default=5)
+    ap.add_argument(
+        "--summarise-only",
+        action="store_true",
+        help="recompute the summary and the figure from the JSON's runs (no training)",
+    )
     args = ap.parse_args()
+    if args.summarise_only:
+        doc = json.loads(OUT.read_text())
+        doc["summary"] = summarise(doc["runs"])
+        write(doc)
+        figure(doc["runs"], FIG)
+        print(json.dumps(doc["summary"], indent=1))
+        return
     t0 = time.perf_counter()
     runs: list[dict[str, Any]] = []
     doc: dict[str, Any] = {}
