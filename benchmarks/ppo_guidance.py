@@ -207,6 +207,13 @@ def main() -> None:
     torch.set_num_threads(1)
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="with --append: add seeds first-seed … first-seed + seeds − 1 to the JSON's runs",
+    )
+    ap.add_argument("--append", action="store_true", help="keep the JSON's finished runs")
     ap.add_argument("--updates", type=int, default=80)
     ap.add_argument("--n-steps", type=int, default=512)
     ap.add_argument("--guide-after", type=int, default=25)
@@ -227,10 +234,13 @@ def main() -> None:
         print(json.dumps(doc["summary"], indent=1))
         return
     t0 = time.perf_counter()
-    runs: list[dict[str, Any]] = []
+    runs: list[dict[str, Any]] = json.loads(OUT.read_text())["runs"] if args.append else []
+    done = {(r["arm"], r["seed"]) for r in runs}
     doc: dict[str, Any] = {}
-    for seed in range(args.seeds):
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
         for arm in ("plain", "guided"):
+            if (arm, seed) in done:
+                continue
             r = run_one(arm, seed, args)
             runs.append(r)
             fb = r["final_barrier"]
@@ -257,7 +267,10 @@ def main() -> None:
                     "evaluation": "32 fixed initial states from the training distribution, "
                     "500 steps, random tracks (seed 12345)",
                 },
-                "wall_seconds": round(time.perf_counter() - t0, 1),
+                "wall_seconds_last_invocation": round(time.perf_counter() - t0, 1),
+                "run_seconds_total": round(
+                    sum(r["train_seconds"] + r["final_barrier"]["seconds"] for r in runs), 1
+                ),
                 "load_average_end": os.getloadavg()[0],
                 "summary": summarise(runs),
                 "runs": runs,
