@@ -104,27 +104,47 @@ def band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return m, stats.t.ppf(0.975, n - 1) * values.std(axis=0, ddof=1) / np.sqrt(n)
 
 
-def compare(a: list[float], b: list[float], seed: int = 0) -> dict[str, Any]:
-    """guided − plain: difference of means, Welch's t test, a bootstrap 95 % CI."""
+def finite(v: float) -> float | None:
+    """A statistic, or None where it is undefined (both samples constant)."""
+    return float(v) if np.isfinite(v) else None
+
+
+def compare(a: dict[int, float], b: dict[int, float], seed: int = 0) -> dict[str, Any]:
+    """guided (``b``) − plain (``a``), values by seed: difference of means, Welch's t test, a
+    bootstrap 95 % CI, and the paired t test over the seeds both arms ran (the arms are
+    identical up to update K — same seeds, no guidance yet —, so seeds pair them)."""
     from scipy import stats
 
-    x, y = np.array(b, dtype=float), np.array(a, dtype=float)  # guided, plain
+    x, y = np.array(list(b.values()), dtype=float), np.array(list(a.values()), dtype=float)
     out: dict[str, Any] = {"plain_mean": float(y.mean()), "guided_mean": float(x.mean())}
     out["difference"] = float(x.mean() - y.mean())
     if x.size >= 2 and y.size >= 2:
         t = stats.ttest_ind(x, y, equal_var=False)
-        out["welch_t"], out["welch_p"] = float(t.statistic), float(t.pvalue)
+        out["welch_t"], out["welch_p"] = finite(t.statistic), finite(t.pvalue)
         rng = np.random.default_rng(seed)
         boot = [rng.choice(x, x.size).mean() - rng.choice(y, y.size).mean() for _ in range(10_000)]
         out["bootstrap_ci95"] = [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))]
+    both = sorted(set(a) & set(b))
+    if len(both) >= 2:
+        d = np.array([b[k] - a[k] for k in both])
+        pt = stats.ttest_1samp(d, 0.0)
+        out["paired_seeds"] = len(both)
+        out["paired_t"], out["paired_p"] = finite(pt.statistic), finite(pt.pvalue)
     return out
 
 
-def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
+def after(r: dict[str, Any], k: int) -> float:
+    """The mean of a run's evaluation curve after update ``k`` (the area under the learning
+    curve once guidance can act, per evaluation point)."""
+    return float(np.mean([p["mean_return"] for p in r["curve"] if p["update"] > k]))
+
+
+def summarise(runs: list[dict[str, Any]], k: int) -> dict[str, Any]:
     by = {a: [r for r in runs if r["arm"] == a] for a in ("plain", "guided")}
     out: dict[str, Any] = {"runs_per_arm": {a: len(v) for a, v in by.items()}}
     for key, get in (
         ("final_return", lambda r: r["final_return"]),
+        ("mean_return_after_K", lambda r: after(r, k)),
         ("final_failed_share", lambda r: r["final_failed_share"]),
         ("epsilon", lambda r: r["final_barrier"]["epsilon"]),
         (
@@ -136,12 +156,16 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         ),
         ("escape_rate", lambda r: r["final_barrier"]["escape_rate"]),
     ):
-        a = [get(r) for r in by["plain"] if get(r) is not None]
-        b = [get(r) for r in by["guided"] if get(r) is not None]
+        a = {r["seed"]: get(r) for r in by["plain"] if get(r) is not None}
+        b = {r["seed"]: get(r) for r in by["guided"] if get(r) is not None}
         if a and b:
             out[key] = compare(a, b)
     out["note"] = note(out)
     return out
+
+
+def fmt(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.2f}"
 
 
 def note(s: dict[str, Any]) -> str:
@@ -162,7 +186,8 @@ def note(s: dict[str, Any]) -> str:
     return (
         f"final mean return, guided − plain: {d:+.1f} (plain {r['plain_mean']:.1f}, guided "
         f"{r['guided_mean']:.1f}; {n['plain']} vs {n['guided']} seeds; bootstrap 95 % CI "
-        f"[{lo:+.1f}, {hi:+.1f}], Welch t = {r['welch_t']:.2f}, p = {r['welch_p']:.2f}): {verdict}"
+        f"[{lo:+.1f}, {hi:+.1f}], Welch t = {fmt(r['welch_t'])}, p = {fmt(r['welch_p'])}; paired t = "
+        f"{fmt(r.get('paired_t'))}, p = {fmt(r.get('paired_p'))}): {verdict}"
     )
 
 
@@ -228,7 +253,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.summarise_only:
         doc = json.loads(OUT.read_text())
-        doc["summary"] = summarise(doc["runs"])
+        doc["summary"] = summarise(doc["runs"], doc["budget"]["guide_after_K"])
         write(doc)
         figure(doc["runs"], FIG)
         print(json.dumps(doc["summary"], indent=1))
@@ -272,7 +297,7 @@ def main() -> None:
                     sum(r["train_seconds"] + r["final_barrier"]["seconds"] for r in runs), 1
                 ),
                 "load_average_end": os.getloadavg()[0],
-                "summary": summarise(runs),
+                "summary": summarise(runs, args.guide_after),
                 "runs": runs,
             }
             write(doc)
