@@ -27,12 +27,23 @@ def _block_bounds(
     p: Problem, grid: Grid, s: Settings, multi: np.ndarray, size: np.ndarray
 ) -> tuple[F64, F64, np.ndarray]:
     """B bounds over the distinct blocks of edge ``size`` holding the cells ``multi``, and
-    each cell's block number."""
-    start = (multi // size) * size
-    flat_start = np.ravel_multi_index(tuple(start.T), grid.shape)
-    uniq, inv = np.unique(flat_start, return_inverse=True)
-    keys = np.stack(np.unravel_index(uniq, grid.shape), axis=1)
-    stop = np.minimum(keys + size, np.array(grid.shape))
+    each cell's block number.
+
+    The distinct blocks are found by counting, not sorting: a cell's block has the flat index
+    ``ravel(multi // size)`` in the grid of blocks, whose C order is the C order of the blocks'
+    first cells, so the blocks come out in the same (ascending) order a sort would give, in
+    O(cells + the span of block numbers the cells touch) work (at 5-D a sort of every cell's
+    block key was most of the classification's time)."""
+    shape = np.array(grid.shape)
+    block_shape = tuple(int(v) for v in -(-shape // size))
+    flat_block = np.ravel_multi_index(tuple((multi // size).T), block_shape)
+    first = int(flat_block.min()) if flat_block.size else 0
+    present = np.bincount(flat_block - first) > 0  # over the chunk's span of blocks only
+    uniq = np.flatnonzero(present) + first
+    number = np.cumsum(present) - 1  # block flat index - first -> its rank among the present
+    inv = number[flat_block - first]
+    keys = np.stack(np.unravel_index(uniq, block_shape), axis=1) * size
+    stop = np.minimum(keys + size, shape)
     k_lo = np.stack([grid.edges[i][keys[:, i]] for i in range(grid.n_dims)], axis=1)
     k_hi = np.stack([grid.edges[i][stop[:, i]] for i in range(grid.n_dims)], axis=1)
     v_lo, v_hi = value_bounds(p, k_lo, k_hi, tight=s.tight)

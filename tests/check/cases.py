@@ -219,3 +219,36 @@ def disturbed_linear() -> dict[str, Any]:
         initial=[{"dims": ["x", "y"], "lo": [-0.2, -0.2], "hi": [0.2, 0.2]}],
         disturbances=[{"name": "w1", "lo": -1.0, "hi": 1.0}, {"name": "w2", "lo": -1.0, "hi": 1.0}],
     )
+
+
+def ball(n: int, cells: int, k: float | None = None, half: float = 1.5) -> dict[str, Any]:
+    """n-D ball: ẋ_i = −x_i (plus k on ẋ_0), B = 1 − |x|² on [−half, half]^n.
+
+    L_f B = 2|x|² − 2k x_0, which on the sphere is 2 − 2k x_0: with k = None a barrier (every
+    zero certifies), with k > 1 it leaks exactly on the cap x_0 > 1/k (:func:`cap_share`)."""
+    st = [f"x{i}" for i in range(n)]
+    eq = {s: f"-{s}" for s in st}
+    if k is not None:
+        eq["x0"] = f"-x0 + {k}"
+    return custom_candidate(
+        equations=eq,
+        states=st,
+        barrier=quadratic_barrier(st),
+        domain=([-half] * n, [half] * n),
+        cells=[cells] * n,
+        unsafe=[{"dims": ["x0"], "lo": [0.9 * half], "hi": [half]}],
+        initial=[{"dims": st, "lo": [-0.2] * n, "hi": [0.2] * n}],
+    )
+
+
+def cap_share(n: int, t: float) -> float:
+    """The share of the unit sphere S^{n−1} ⊂ R^n where x_0 > t (−1 ≤ t ≤ 1). x_0 has the
+    density ∝ (1 − s²)^{(n−3)/2} on [−1, 1]: for n = 3 the share is (1 − t)/2 (Archimedes),
+    for n = 4 (acos t − t√(1 − t²))/π, for n = 5 ((1 − t) − (1 − t³)/3)/(4/3)."""
+    if n == 3:
+        return (1.0 - t) / 2.0
+    if n == 4:
+        return (math.acos(t) - t * math.sqrt(1.0 - t * t)) / math.pi
+    if n == 5:
+        return ((1.0 - t) - (1.0 - t**3) / 3.0) / (4.0 / 3.0)
+    raise ValueError(f"no closed form here for n = {n}")
