@@ -1,6 +1,6 @@
 """``abfcert train``: the learner's commands (the ``learn`` extra).
 
-* ``abfcert train --system kinematic|dynamic -o candidate.json`` — everything: policy, data,
+* ``abfcert train --system kinematic|dynamic|dynamic5 -o candidate.json`` — everything: policy, data,
   barrier, adversarial rounds, final check (``--policy P`` reuses a trained policy);
 * ``abfcert train policy --system S -o policy.json`` — stage 1 (SAC);
 * ``abfcert train barrier --system S --policy P -o candidate.json`` — stages 2–5.
@@ -27,7 +27,7 @@ import click  # noqa: E402
 
 from abfcert.errors import InputError  # noqa: E402
 
-SYSTEMS = ("kinematic", "dynamic")
+SYSTEMS = ("kinematic", "dynamic", "dynamic5")
 
 
 def _command() -> str:

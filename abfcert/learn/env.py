@@ -36,7 +36,7 @@ from abfcert.learn.tracks import Tracks, random_tracks
 
 ENV_ID = "abfcert/KinematicPathTracking-v0"
 DYNAMIC_ENV_ID = "abfcert/DynamicPathTracking-v0"
-ENV_IDS = {"kinematic": ENV_ID, "dynamic": DYNAMIC_ENV_ID}
+ENV_IDS = {"kinematic": ENV_ID, "dynamic": DYNAMIC_ENV_ID, "dynamic5": DYNAMIC_ENV_ID}
 
 
 @dataclass(frozen=True)
@@ -219,7 +219,8 @@ class DynamicPathTrackingEnv(PathTrackingEnv):
 
 def make_env(instance: Instance, **kwargs: Any) -> PathTrackingEnv:
     """The environment of an instance."""
-    cls = DynamicPathTrackingEnv if instance.name == "dynamic" else KinematicPathTrackingEnv
+    dynamic = instance.model_name == "dynamic_bicycle"
+    cls = DynamicPathTrackingEnv if dynamic else KinematicPathTrackingEnv
     return cls(instance=instance, **kwargs)
 
 

@@ -21,11 +21,16 @@ v_x leaves [6, 14] m/s (the slip angles are singular at v_x = 0); κ ∈ [−0.0
 same controls; initial set d_e ∈ [−1, 1], θ_e ∈ [−0.2, 0.2] with v_x ∈ [9, 11],
 v_y ∈ [−0.2, 0.2], r ∈ [−0.1, 0.1]; the policy observes (d_e, θ_e, v_x − 10, v_y, r) and the
 current curvature κ (the same κ that f reads, held over each step); RK4 at 0.01 s.
+
+:data:`DYNAMIC5` (issue 13): the same closed loop (model, policy, controls, κ interval, unsafe
+and initial sets), the barrier over the full state: domain d_e ∈ [−3, 3] m, θ_e ∈ [−1, 1] rad,
+v_x ∈ [6, 14] m/s, v_y ∈ [−2, 2] m/s, r ∈ [−1, 1] rad/s, nothing hidden, so the environment
+terminates off the road or outside that box.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -243,4 +248,15 @@ DYNAMIC = Instance(
     policy_inputs=("d_e", "theta_e", "v_x", "v_y", "r", KAPPA),
 )
 
-INSTANCES = {"kinematic": KINEMATIC, "dynamic": DYNAMIC}
+DYNAMIC5 = replace(
+    DYNAMIC,
+    name="dynamic5",
+    dims=DYNAMIC.states,
+    domain_lo=(-3.0, -1.0, 6.0, -2.0, -1.0),
+    domain_hi=(3.0, 1.0, 14.0, 2.0, 1.0),
+    grid=(24, 16, 8, 8, 8),
+    bounds_lo=None,
+    bounds_hi=None,
+)
+
+INSTANCES = {"kinematic": KINEMATIC, "dynamic": DYNAMIC, "dynamic5": DYNAMIC5}

@@ -8,11 +8,11 @@ from dataclasses import dataclass, replace
 
 from abfcert.learn.adversarial import BarrierConfig
 from abfcert.learn.hiddenbox import HiddenBoxConfig
-from abfcert.learn.instance import DYNAMIC, KINEMATIC, Instance
+from abfcert.learn.instance import DYNAMIC, DYNAMIC5, KINEMATIC, Instance
 from abfcert.learn.policy import PolicyConfig
 from abfcert.learn.sampling import SafeConfig
 
-SYSTEMS = ("kinematic", "dynamic")
+SYSTEMS = ("kinematic", "dynamic", "dynamic5")
 
 # The sampled mode's constants for the dynamic row (paper §V-a; the checker compares L with
 # the largest |J f| in the transitions and flags an excess): Δt = 2 ms transitions from the
@@ -39,12 +39,16 @@ class Preset:
 def full(seed: int = 0, workers: int = 2, system: str = "kinematic") -> Preset:
     if system == "dynamic":
         return _dynamic_full(seed, workers)
+    if system == "dynamic5":
+        return _dynamic5_full(seed, workers)
     return Preset(KINEMATIC, PolicyConfig(seed=seed), BarrierConfig(seed=seed, workers=workers))
 
 
 def toy(seed: int = 0, workers: int = 1, system: str = "kinematic") -> Preset:
     if system == "dynamic":
         return _dynamic_toy(seed, workers)
+    if system == "dynamic5":
+        return _dynamic5_toy(seed, workers)
     return Preset(
         Instance(grid=(30, 30, 8)),
         PolicyConfig(
@@ -137,5 +141,48 @@ def _dynamic_toy(seed: int, workers: int) -> Preset:
             synthesis_rollouts=30,
             synthesis_init=DYNAMIC_SYNTHESIS_INIT,
             trajectories=3,
+        ),
+    )
+
+
+def _dynamic5_full(seed: int, workers: int) -> Preset:
+    """Issue 13: the dynamic row's policy and sets, the barrier over all five states. Every
+    state is observed, so the loop is the kinematic row's (interval quick checks, no hidden
+    box, no synthesis). Safe states: bins of a 16^5 grid over the 5-D domain (a 150-bin grid
+    per axis, as in 2-D, would keep every state); more face anchors, since in 5-D most of ∂D
+    is far from the data and B < 0 there is the enclosure rule."""
+    dyn = _dynamic_full(seed, workers)
+    return Preset(
+        DYNAMIC5,
+        dyn.policy,
+        BarrierConfig(
+            seed=seed,
+            safe=replace(dyn.barrier.safe, bins=16, per_bin=4),
+            n_unsafe=20_000,
+            anchors=6000,
+            workers=workers,
+            speed_check=False,
+            max_rounds=12,
+            patience=4,
+            trajectories=20,
+        ),
+    )
+
+
+def _dynamic5_toy(seed: int, workers: int) -> Preset:
+    pre = toy(seed, workers)
+    return Preset(
+        replace(DYNAMIC5, grid=(10, 8, 4, 4, 4)),
+        replace(pre.policy, init_low=DYNAMIC_INIT[0], init_high=DYNAMIC_INIT[1]),
+        replace(
+            pre.barrier,
+            safe=replace(
+                pre.barrier.safe,
+                init_low=DYNAMIC_SAFE_INIT[0],
+                init_high=DYNAMIC_SAFE_INIT[1],
+                bins=8,
+            ),
+            speed_check=False,
+            trajectories=2,
         ),
     )

@@ -1,0 +1,239 @@
+"""The checker at five dimensions (issue 13): how its cost grows, and where a learned 5-D
+dynamic-bicycle barrier stands.
+
+* ``scaling``: the n-D ball of ``tests/check/cases.py`` (ẋ_i = −x_i, plus a drift k = 2 on
+  ẋ_0 for the leaking variant; B = 1 − |x|² on [−1.5, 1.5]^n) at n = 3, 4, 5 and three base
+  resolutions each, every check in a fresh process (peak RSS is that process's): boundary
+  cells, leaves examined, check seconds, peak RSS, and a least-squares line of seconds
+  against boundary cells per (n, variant) with its R². The stable ball's check is
+  classification plus one Lie bound per boundary cell; the drifting ball's adds the
+  refinement and witness search of the leaking cells.
+* ``--candidate C`` (a 5-D candidate, e.g. a round of ``abfcert train barrier --system
+  dynamic5``): its boundary cells from the classification, the share of points of its zero
+  level where float L_f B > 0 at both extreme κ (is the barrier right, whatever the bounds
+  say), and a seeded sample of its boundary cells refined with the default leaf budget:
+  the share certified, the seconds per cell, and the full refinement extrapolated from them.
+
+Prints tables and writes ``benchmarks/results/dynamic5.json``. Run with the machine's load
+(``uptime``) recorded beside it: every time here is wall time.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import multiprocessing  # noqa: E402
+import resource  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "results" / "dynamic5.json"
+
+SCALING = {
+    ("stable", 3): (40, 60, 80),
+    ("stable", 4): (12, 18, 24),
+    ("stable", 5): (10, 14, 18),
+    ("drifting", 3): (20, 30, 40),
+    ("drifting", 4): (8, 10, 12),
+    ("drifting", 5): (6, 8, 10),
+}
+"""Cells per edge of the base grids, per (variant, dimension)."""
+DRIFT_DEPTH = 2  # refinement levels of the drifting ball (a 5-D split has 32 children)
+
+
+def _cases() -> Any:
+    sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "tests" / "check")]
+    import cases
+
+    return cases
+
+
+def _one(args: tuple[str, int, int]) -> dict[str, Any]:
+    """One check in this (fresh) process."""
+    variant, n, cells = args
+    from abfcert.check.run import check_candidate
+    from abfcert.check.settings import Settings
+
+    cases = _cases()
+    k = 2.0 if variant == "drifting" else None
+    data = json.dumps(cases.ball(n, cells, k)).encode()
+    depth = DRIFT_DEPTH if variant == "drifting" else 30
+    t = time.perf_counter()
+    r = check_candidate(data, Settings(workers=1, depth=depth))
+    seconds = time.perf_counter() - t
+    p = r.predicate
+    return {
+        "variant": variant,
+        "n": n,
+        "cells_per_edge": cells,
+        "base_cells": cells**n,
+        "boundary_cells": int(r.cells.b_index.size),
+        "leaves_examined": int(r.cells.leaves.sum()),
+        "uncertified": p.counts.uncertified,
+        "epsilon_cells": p.epsilon.cells,
+        "epsilon_area": p.epsilon.area_estimate,
+        "cap_share": cases.cap_share(n, 0.5) if k else 0.0,
+        "check_seconds": round(seconds, 3),
+        "stages": dict(p.timings.stages),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+    }
+
+
+def _fresh(args: tuple[str, int, int]) -> dict[str, Any]:
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(1, maxtasksperchild=1) as pool:
+        return pool.apply(_one, (args,))  # type: ignore[no-any-return]
+
+
+def _line(x: list[float], y: list[float]) -> dict[str, float]:
+    """Least squares y ≈ a·x + b, with R²."""
+    xa, ya = np.array(x, float), np.array(y, float)
+    a, b = np.polyfit(xa, ya, 1)
+    res = ya - (a * xa + b)
+    tot = ((ya - ya.mean()) ** 2).sum()
+    return {
+        "per_boundary_cell": float(a),
+        "intercept": float(b),
+        "r2": float(1 - (res**2).sum() / tot) if tot > 0 else 1.0,
+    }
+
+
+def scaling() -> dict[str, Any]:
+    rows = []
+    for (variant, n), sizes in SCALING.items():
+        for cells in sizes:
+            r = _fresh((variant, n, cells))
+            rows.append(r)
+            print(
+                f"{variant:8s} n={n} {cells:3d}^{n} = {r['base_cells']:>10,} cells: "
+                f"{r['boundary_cells']:>8,} boundary, {r['leaves_examined']:>9,} leaves, "
+                f"{r['check_seconds']:8.2f} s, {r['peak_rss_mb']:7.1f} MB, "
+                f"ε_cells {r['epsilon_cells']}, ε_area {r['epsilon_area']} (cap {r['cap_share']:.4f})",
+                flush=True,
+            )
+    fits = {}
+    for variant, n in SCALING:
+        sel = [r for r in rows if r["variant"] == variant and r["n"] == n]
+        fits[f"{variant}_{n}d"] = {
+            "seconds_vs_boundary": _line(
+                [r["boundary_cells"] for r in sel], [r["check_seconds"] for r in sel]
+            ),
+            "rss_mb_vs_boundary": _line(
+                [r["boundary_cells"] for r in sel], [r["peak_rss_mb"] for r in sel]
+            ),
+            "seconds_vs_base_cells": _line(
+                [r["base_cells"] for r in sel], [r["check_seconds"] for r in sel]
+            ),
+        }
+    for key, f in fits.items():
+        s = f["seconds_vs_boundary"]
+        print(f"{key}: {1e3 * s['per_boundary_cell']:.3f} ms per boundary cell, R² {s['r2']:.3f}")
+    return {"rows": rows, "fits": fits}
+
+
+def _zero_level(p: Any, rng: np.random.Generator, n: int = 20_000) -> np.ndarray:
+    """Points of {B = 0}: bisection along random segments whose ends B separates."""
+    a = rng.uniform(p.domain_lo, p.domain_hi, (n, p.n_dims))
+    b = rng.uniform(p.domain_lo, p.domain_hi, (n, p.n_dims))
+    fa, fb = p.barrier.points(a), p.barrier.points(b)
+    keep = np.sign(fa) * np.sign(fb) < 0
+    a, b, fa = a[keep], b[keep], fa[keep]
+    for _ in range(50):
+        m = 0.5 * (a + b)
+        fm = p.barrier.points(m)
+        same = np.sign(fm) == np.sign(fa)
+        a = np.where(same[:, None], m, a)
+        fa = np.where(same, fm, fa)
+        b = np.where(same[:, None], b, m)
+    return 0.5 * (a + b)  # type: ignore[no-any-return]
+
+
+def candidate(path: Path, sample: int, seed: int = 0) -> dict[str, Any]:
+    from abfcert.check.cells import CERTIFIED, UNDECIDED, VIOLATION, refine_cells
+    from abfcert.check.classify import classify
+    from abfcert.check.grid import Grid
+    from abfcert.check.problem import compile_candidate
+    from abfcert.check.settings import Settings
+    from abfcert.check.status import BOUNDARY
+    from abfcert.check.witness import lie_points
+    from abfcert.schema import load_candidate
+
+    data = path.read_bytes()
+    cand = load_candidate(data)
+    p = compile_candidate(cand)
+    grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
+    s = Settings(workers=1)
+    rng = np.random.default_rng(seed)
+    x = _zero_level(p, rng)
+    worst = np.full(x.shape[0], np.inf)
+    k = p.disturbance_columns[0]
+    for kap in (p.var_lo[k], p.var_hi[k]):
+        fixed = np.zeros((x.shape[0], p.var_lo.size))
+        fixed[:, k] = kap
+        worst = np.minimum(worst, lie_points(p, x, fixed))
+    inside = p.barrier.points(rng.uniform(p.domain_lo, p.domain_hi, (20_000, p.n_dims))) >= 0
+    t = time.perf_counter()
+    status, _, _ = classify(p, grid, s, np.arange(grid.n_cells, dtype=np.int64))
+    t_classify = time.perf_counter() - t
+    boundary = np.nonzero(status == BOUNDARY)[0]
+    pick = np.sort(rng.choice(boundary, size=min(sample, boundary.size), replace=False))
+    t = time.perf_counter()
+    r = refine_cells(p, grid, s, pick, s.max_leaves_per_cell)
+    t_refine = time.perf_counter() - t
+    per_cell = t_refine / max(1, pick.size)
+    out = {
+        "candidate": str(path),
+        "grid": list(cand.grid.cells),
+        "base_cells": grid.n_cells,
+        "boundary_cells": int(boundary.size),
+        "classify_seconds": round(t_classify, 2),
+        "inside_volume_share": float(inside.mean()),
+        "zero_points": int(x.shape[0]),
+        "zero_points_float_lie_positive_share": float((worst > 0).mean()),
+        "sample": int(pick.size),
+        "sample_leaf_budget": s.max_leaves_per_cell,
+        "sample_certified": int((r.status == CERTIFIED).sum()),
+        "sample_violation": int((r.status == VIOLATION).sum()),
+        "sample_undecided": int((r.status == UNDECIDED).sum()),
+        "sample_leaves": int(r.leaves.sum()),
+        "sample_max_depth": int(r.depth.max()) if r.depth.size else 0,
+        "sample_seconds": round(t_refine, 2),
+        "seconds_per_boundary_cell": round(per_cell, 3),
+        "extrapolated_refinement_seconds": round(per_cell * boundary.size, 0),
+    }
+    for key, v in out.items():
+        print(f"{key}: {v}")
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--candidate", type=Path, default=None, help="a 5-D candidate to analyse")
+    ap.add_argument("--sample", type=int, default=40, help="boundary cells refined from it")
+    ap.add_argument("--no-scaling", action="store_true", help="skip the ball scaling runs")
+    args = ap.parse_args()
+    old = json.loads(OUT.read_text()) if OUT.exists() else {}
+    result: dict[str, Any] = dict(old)
+    result["load_average_at_start"] = list(os.getloadavg())
+    if not args.no_scaling:
+        result["scaling"] = scaling()
+    if args.candidate is not None:
+        result["candidate"] = candidate(args.candidate, args.sample)
+    result["load_average_at_end"] = list(os.getloadavg())
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(result, indent=1) + "\n")
+    print(f"wrote {OUT.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

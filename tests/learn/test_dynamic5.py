@@ -1,0 +1,69 @@
+"""Issue 13's instance: the dynamic row's closed loop with the barrier over all five states,
+and the learner's pipeline on it at toy size (the same code as the other rows)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("sklearn")
+
+from abfcert.learn import presets
+from abfcert.learn.adversarial import run_barrier
+from abfcert.learn.env import DynamicPathTrackingEnv, make_env
+from abfcert.learn.instance import DYNAMIC, DYNAMIC5
+from abfcert.learn.runfolder import RunFolder
+from abfcert.schema import load_candidate
+
+from .helpers import dynamic_linear_controller
+
+pytestmark = [pytest.mark.learn]
+
+
+def test_the_instance_is_the_dynamic_row_over_every_state() -> None:
+    assert DYNAMIC5.dims == DYNAMIC.states and DYNAMIC5.hidden == ()
+    assert DYNAMIC5.model().equations == DYNAMIC.model().equations
+    assert (DYNAMIC5.kappa, DYNAMIC5.policy_inputs) == (DYNAMIC.kappa, DYNAMIC.policy_inputs)
+    assert (DYNAMIC5.initial_lo, DYNAMIC5.initial_hi) == (DYNAMIC.initial_lo, DYNAMIC.initial_hi)
+    assert DYNAMIC5.domain_lo == (-3.0, -1.0, 6.0, -2.0, -1.0)
+    assert DYNAMIC5.domain_hi == (3.0, 1.0, 14.0, 2.0, 1.0)
+    # nothing hidden: the environment terminates outside the barrier's own domain
+    assert (DYNAMIC5.state_lo == DYNAMIC5.lo).all() and (DYNAMIC5.state_hi == DYNAMIC5.hi).all()
+    sets = DYNAMIC5.sets_block()
+    assert sets["domain"]["dims"] == list(DYNAMIC.states)
+    assert sets["initial"][0]["lo"] == list(DYNAMIC.initial_lo)
+    assert isinstance(make_env(DYNAMIC5), DynamicPathTrackingEnv)
+
+
+def test_the_env_terminates_when_v_y_leaves_the_domain() -> None:
+    env = make_env(DYNAMIC5)
+    env.reset(seed=0, options={"state": [0.0, 0.0, 10.0, 1.999, 0.0], "kappa": 0.0})
+    _, _, terminated, _, info = env.step(np.array([0.0, 0.5]))  # full steering: v_y grows
+    assert info["state"][3] > 2.0 and terminated
+    env.reset(seed=0, options={"state": [0.0, 0.0, 10.0, 0.0, 0.0], "kappa": 0.0})
+    assert not env.step(np.array([0.0, 0.0]))[2]
+
+
+@pytest.mark.slow
+def test_the_pipeline_runs_over_five_dimensions(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    pre = presets.toy(seed=1, system="dynamic5")
+    cfg = replace(pre.barrier, max_rounds=0, trajectories=0)
+    res = run_barrier(
+        cfg,
+        dynamic_linear_controller(),
+        RunFolder(tmp_path / "run"),
+        instance=pre.instance,
+        show_progress=False,
+        final_check=False,
+        name="dynamic5-toy",
+    )
+    cand = load_candidate(res.data)
+    assert cand.domain.dims == list(DYNAMIC.states) and cand.hidden is None
+    assert cand.grid.cells == list(pre.instance.grid) and len(cand.grid.cells) == 5
+    assert cand.barrier.inputs[-1].source == "r"
+    (entry,) = res.rounds
+    assert entry["boundary"] > 0 and len(entry["per_class"]) == 5
+    assert "loop_check" not in entry  # the fully observed loop: interval quick checks
