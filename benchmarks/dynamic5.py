@@ -9,7 +9,8 @@ dynamic-bicycle barrier stands.
   classification plus one Lie bound per boundary cell; the drifting ball's adds the
   refinement and witness search of the leaking cells.
 * ``--candidate C`` (a 5-D candidate, e.g. a round of ``abfcert train barrier --system
-  dynamic5``): its boundary cells from the classification, the share of points of its zero
+  dynamic5``): its boundary cells from the classification, the share of each face of the
+  domain where float B ≥ 0 (the enclosure rule B < 0 on ∂D), the share of points of its zero
   level where float L_f B > 0 at both extreme κ (is the barrier right, whatever the bounds
   say), and a seeded sample of its boundary cells refined with the default leaf budget:
   the share certified, the seconds per cell, and the full refinement extrapolated from them.
@@ -158,7 +159,7 @@ def _zero_level(p: Any, rng: np.random.Generator, n: int = 20_000) -> np.ndarray
     return 0.5 * (a + b)  # type: ignore[no-any-return]
 
 
-def candidate(path: Path, sample: int, seed: int = 0) -> dict[str, Any]:
+def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[str, Any]:
     from abfcert.check.cells import CERTIFIED, UNDECIDED, VIOLATION, refine_cells
     from abfcert.check.classify import classify
     from abfcert.check.grid import Grid
@@ -182,6 +183,12 @@ def candidate(path: Path, sample: int, seed: int = 0) -> dict[str, Any]:
         fixed[:, k] = kap
         worst = np.minimum(worst, lie_points(p, x, fixed))
     inside = p.barrier.points(rng.uniform(p.domain_lo, p.domain_hi, (20_000, p.n_dims))) >= 0
+    faces = {}
+    for i, dim in enumerate(p.dims):  # enclosure: B < 0 on ∂D; where does {B ≥ 0} reach it
+        for side, v in (("lo", p.domain_lo[i]), ("hi", p.domain_hi[i])):
+            y = rng.uniform(p.domain_lo, p.domain_hi, (4000, p.n_dims))
+            y[:, i] = v
+            faces[f"{dim}_{side}"] = float((p.barrier.points(y) >= 0).mean())
     t = time.perf_counter()
     status, _, _ = classify(p, grid, s, np.arange(grid.n_cells, dtype=np.int64))
     t_classify = time.perf_counter() - t
@@ -192,12 +199,13 @@ def candidate(path: Path, sample: int, seed: int = 0) -> dict[str, Any]:
     t_refine = time.perf_counter() - t
     per_cell = t_refine / max(1, pick.size)
     out = {
-        "candidate": str(path),
+        "candidate": label or str(path),
         "grid": list(cand.grid.cells),
         "base_cells": grid.n_cells,
         "boundary_cells": int(boundary.size),
         "classify_seconds": round(t_classify, 2),
         "inside_volume_share": float(inside.mean()),
+        "face_share_b_nonnegative": faces,
         "zero_points": int(x.shape[0]),
         "zero_points_float_lie_positive_share": float((worst > 0).mean()),
         "sample": int(pick.size),
@@ -220,6 +228,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--candidate", type=Path, default=None, help="a 5-D candidate to analyse")
     ap.add_argument("--sample", type=int, default=40, help="boundary cells refined from it")
+    ap.add_argument("--label", default="", help="how the candidate was made (recorded)")
     ap.add_argument("--no-scaling", action="store_true", help="skip the ball scaling runs")
     args = ap.parse_args()
     old = json.loads(OUT.read_text()) if OUT.exists() else {}
@@ -228,7 +237,7 @@ def main() -> None:
     if not args.no_scaling:
         result["scaling"] = scaling()
     if args.candidate is not None:
-        result["candidate"] = candidate(args.candidate, args.sample)
+        result["candidate"] = candidate(args.candidate, args.sample, label=args.label)
     result["load_average_at_end"] = list(os.getloadavg())
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=1) + "\n")

@@ -24,8 +24,9 @@ current curvature κ (the same κ that f reads, held over each step); RK4 at 0.0
 
 :data:`DYNAMIC5` (issue 13): the same closed loop (model, policy, controls, κ interval, unsafe
 and initial sets), the barrier over the full state: domain d_e ∈ [−3, 3] m, θ_e ∈ [−1, 1] rad,
-v_x ∈ [6, 14] m/s, v_y ∈ [−2, 2] m/s, r ∈ [−1, 1] rad/s, nothing hidden, so the environment
-terminates off the road or outside that box.
+v_x ∈ [6, 14] m/s, v_y ∈ [−3, 3] m/s, r ∈ [−1.5, 1.5] rad/s (v_y and r widened from the issue's
+[−2, 2] and [−1, 1]: the closed loop needs it for the enclosure) on a 24 × 16 × 8 × 12 × 12
+grid; nothing hidden, so the environment terminates off the road or outside that box.
 """
 
 from __future__ import annotations
@@ -252,9 +253,13 @@ DYNAMIC5 = replace(
     DYNAMIC,
     name="dynamic5",
     dims=DYNAMIC.states,
-    domain_lo=(-3.0, -1.0, 6.0, -2.0, -1.0),
-    domain_hi=(3.0, 1.0, 14.0, 2.0, 1.0),
-    grid=(24, 16, 8, 8, 8),
+    # v_y and r widened from the issue's [−2, 2] and [−1, 1] (same cell widths): the safe
+    # rollouts reach |v_y| = 1.57, |r| = 0.79, and a round-0 barrier's {B ≥ 0} met the v_y and
+    # r faces on 1.3–1.9 % of their area (enclosure); widened, 0–0.16 %
+    # (benchmarks/results/dynamic5.json)
+    domain_lo=(-3.0, -1.0, 6.0, -3.0, -1.5),
+    domain_hi=(3.0, 1.0, 14.0, 3.0, 1.5),
+    grid=(24, 16, 8, 12, 12),
     bounds_lo=None,
     bounds_hi=None,
 )

@@ -1,5 +1,6 @@
 """Configurations per system: ``full`` is the issue's instance at the paper's sizes (kinematic:
-N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u = 20,000, 22,500 cells); ``toy`` is the
+N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u = 20,000, 22,500 cells; dynamic5:
+N_s = N_u = 20,000, 24 × 16 × 8 × 12 × 12 = 442,368 cells over all five states); ``toy`` is the
 same pipeline at sizes that run in seconds (tests, smoke runs)."""
 
 from __future__ import annotations
@@ -148,16 +149,17 @@ def _dynamic_toy(seed: int, workers: int) -> Preset:
 def _dynamic5_full(seed: int, workers: int) -> Preset:
     """Issue 13: the dynamic row's policy and sets, the barrier over all five states. Every
     state is observed, so the loop is the kinematic row's (interval quick checks, no hidden
-    box, no synthesis). Safe states: bins of a 16^5 grid over the 5-D domain (a 150-bin grid
-    per axis, as in 2-D, would keep every state); more face anchors, since in 5-D most of ∂D
-    is far from the data and B < 0 there is the enclosure rule."""
+    box, no synthesis). Safe states: at most 8 per bin of a 24^5 grid over the 5-D domain
+    (measured on the shipped policy: 25,777 thinned states, so N_s = 20,000 is reached; 16^5
+    bins with 4 per bin kept only 5,773); more face anchors, since in 5-D most of ∂D is far
+    from the data and B < 0 there is the enclosure rule."""
     dyn = _dynamic_full(seed, workers)
     return Preset(
         DYNAMIC5,
         dyn.policy,
         BarrierConfig(
             seed=seed,
-            safe=replace(dyn.barrier.safe, bins=16, per_bin=4),
+            safe=replace(dyn.barrier.safe, bins=24, per_bin=8),
             n_unsafe=20_000,
             anchors=6000,
             workers=workers,

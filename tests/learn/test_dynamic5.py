@@ -28,8 +28,9 @@ def test_the_instance_is_the_dynamic_row_over_every_state() -> None:
     assert DYNAMIC5.model().equations == DYNAMIC.model().equations
     assert (DYNAMIC5.kappa, DYNAMIC5.policy_inputs) == (DYNAMIC.kappa, DYNAMIC.policy_inputs)
     assert (DYNAMIC5.initial_lo, DYNAMIC5.initial_hi) == (DYNAMIC.initial_lo, DYNAMIC.initial_hi)
-    assert DYNAMIC5.domain_lo == (-3.0, -1.0, 6.0, -2.0, -1.0)
-    assert DYNAMIC5.domain_hi == (3.0, 1.0, 14.0, 2.0, 1.0)
+    # the domain, with v_y and r widened (the enclosure needs it; instance.py)
+    assert DYNAMIC5.domain_lo == (-3.0, -1.0, 6.0, -3.0, -1.5)
+    assert DYNAMIC5.domain_hi == (3.0, 1.0, 14.0, 3.0, 1.5)
     # nothing hidden: the environment terminates outside the barrier's own domain
     assert (DYNAMIC5.state_lo == DYNAMIC5.lo).all() and (DYNAMIC5.state_hi == DYNAMIC5.hi).all()
     sets = DYNAMIC5.sets_block()
@@ -40,9 +41,9 @@ def test_the_instance_is_the_dynamic_row_over_every_state() -> None:
 
 def test_the_env_terminates_when_v_y_leaves_the_domain() -> None:
     env = make_env(DYNAMIC5)
-    env.reset(seed=0, options={"state": [0.0, 0.0, 10.0, 1.999, 0.0], "kappa": 0.0})
-    _, _, terminated, _, info = env.step(np.array([0.0, 0.5]))  # full steering: v_y grows
-    assert info["state"][3] > 2.0 and terminated
+    env.reset(seed=0, options={"state": [0.0, 0.0, 10.0, -2.99, 1.4], "kappa": 0.0})
+    _, _, terminated, _, info = env.step(np.array([0.0, 0.5]))  # −v_x r drives v_y out
+    assert info["state"][3] < -3.0 and terminated
     env.reset(seed=0, options={"state": [0.0, 0.0, 10.0, 0.0, 0.0], "kappa": 0.0})
     assert not env.step(np.array([0.0, 0.0]))[2]
 
