@@ -21,11 +21,17 @@ v_x leaves [6, 14] m/s (the slip angles are singular at v_x = 0); κ ∈ [−0.0
 same controls; initial set d_e ∈ [−1, 1], θ_e ∈ [−0.2, 0.2] with v_x ∈ [9, 11],
 v_y ∈ [−0.2, 0.2], r ∈ [−0.1, 0.1]; the policy observes (d_e, θ_e, v_x − 10, v_y, r) and the
 current curvature κ (the same κ that f reads, held over each step); RK4 at 0.01 s.
+
+:data:`DYNAMIC5` (issue 13): the same closed loop (model, policy, controls, κ interval, unsafe
+and initial sets), the barrier over the full state: domain d_e ∈ [−3, 3] m, θ_e ∈ [−1, 1] rad,
+v_x ∈ [6, 14] m/s, v_y ∈ [−3, 3] m/s, r ∈ [−1.5, 1.5] rad/s (v_y and r widened from the issue's
+[−2, 2] and [−1, 1]: the closed loop needs it for the enclosure) on a 24 × 16 × 8 × 12 × 12
+grid; nothing hidden, so the environment terminates off the road or outside that box.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -366,4 +372,20 @@ TORCS = BlackBoxInstance(
     simulator="TORCS 1.3.7 g-track-1",
 )
 
-INSTANCES = {"kinematic": KINEMATIC, "dynamic": DYNAMIC, "torcs": TORCS}
+
+DYNAMIC5 = replace(
+    DYNAMIC,
+    name="dynamic5",
+    dims=DYNAMIC.states,
+    # v_y and r widened from the issue's [−2, 2] and [−1, 1] (same cell widths): the safe
+    # rollouts reach |v_y| = 1.57, |r| = 0.79, and a round-0 barrier's {B ≥ 0} met the v_y and
+    # r faces on 1.3–1.9 % of their area (enclosure); widened, 0–0.16 %
+    # (benchmarks/results/dynamic5.json)
+    domain_lo=(-3.0, -1.0, 6.0, -3.0, -1.5),
+    domain_hi=(3.0, 1.0, 14.0, 3.0, 1.5),
+    grid=(24, 16, 8, 12, 12),
+    bounds_lo=None,
+    bounds_hi=None,
+)
+
+INSTANCES = {"kinematic": KINEMATIC, "dynamic": DYNAMIC, "dynamic5": DYNAMIC5, "torcs": TORCS}

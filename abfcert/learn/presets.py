@@ -1,5 +1,6 @@
 """Configurations per system: ``full`` is the issue's instance at the paper's sizes (kinematic:
-N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u = 20,000, 22,500 cells); ``toy`` is the
+N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u = 20,000, 22,500 cells; dynamic5:
+N_s = N_u = 20,000, 24 × 16 × 8 × 12 × 12 = 442,368 cells over all five states); ``toy`` is the
 same pipeline at sizes that run in seconds (tests, smoke runs)."""
 
 from __future__ import annotations
@@ -9,11 +10,11 @@ from typing import Any
 
 from abfcert.learn.adversarial import BarrierConfig
 from abfcert.learn.hiddenbox import HiddenBoxConfig
-from abfcert.learn.instance import DYNAMIC, KINEMATIC, Instance
+from abfcert.learn.instance import DYNAMIC, DYNAMIC5, KINEMATIC, Instance
 from abfcert.learn.policy import PolicyConfig
 from abfcert.learn.sampling import SafeConfig
 
-SYSTEMS = ("kinematic", "dynamic")  # built-in equations; TORCS: abfcert.torcs.barrier
+SYSTEMS = ("kinematic", "dynamic", "dynamic5")  # built-in equations; TORCS: abfcert.torcs.barrier
 
 # The sampled mode's constants for the dynamic row (paper §V-a; the checker compares L with
 # the largest |J f| in the transitions and flags an excess): Δt = 2 ms transitions from the
@@ -83,12 +84,16 @@ class Preset:
 def full(seed: int = 0, workers: int = 2, system: str = "kinematic") -> Preset:
     if system == "dynamic":
         return _dynamic_full(seed, workers)
+    if system == "dynamic5":
+        return _dynamic5_full(seed, workers)
     return Preset(KINEMATIC, PolicyConfig(seed=seed), BarrierConfig(seed=seed, workers=workers))
 
 
 def toy(seed: int = 0, workers: int = 1, system: str = "kinematic") -> Preset:
     if system == "dynamic":
         return _dynamic_toy(seed, workers)
+    if system == "dynamic5":
+        return _dynamic5_toy(seed, workers)
     return Preset(
         Instance(grid=(30, 30, 8)),
         PolicyConfig(
@@ -198,3 +203,47 @@ def ppo_guidance(seed: int = 0, workers: int = 1, run_dir: str = "runs/ppo") -> 
     from abfcert.learn.ppo import Guidance
 
     return Guidance(toy(seed, workers).barrier, PPO_GUIDE_GRID, Path(run_dir))
+
+
+def _dynamic5_full(seed: int, workers: int) -> Preset:
+    """Issue 13: the dynamic row's policy and sets, the barrier over all five states. Every
+    state is observed, so the loop is the kinematic row's (interval quick checks, no hidden
+    box, no synthesis). Safe states: at most 8 per bin of a 24^5 grid over the 5-D domain
+    (measured on the shipped policy: 25,777 thinned states, so N_s = 20,000 is reached; 16^5
+    bins with 4 per bin kept only 5,773); more face anchors, since in 5-D most of ∂D is far
+    from the data and B < 0 there is the enclosure rule."""
+    dyn = _dynamic_full(seed, workers)
+    return Preset(
+        DYNAMIC5,
+        dyn.policy,
+        BarrierConfig(
+            seed=seed,
+            safe=replace(dyn.barrier.safe, bins=24, per_bin=8),
+            n_unsafe=20_000,
+            anchors=6000,
+            workers=workers,
+            speed_check=False,
+            max_rounds=12,
+            patience=4,
+            trajectories=20,
+        ),
+    )
+
+
+def _dynamic5_toy(seed: int, workers: int) -> Preset:
+    pre = toy(seed, workers)
+    return Preset(
+        replace(DYNAMIC5, grid=(10, 8, 4, 4, 4)),
+        replace(pre.policy, init_low=DYNAMIC_INIT[0], init_high=DYNAMIC_INIT[1]),
+        replace(
+            pre.barrier,
+            safe=replace(
+                pre.barrier.safe,
+                init_low=DYNAMIC_SAFE_INIT[0],
+                init_high=DYNAMIC_SAFE_INIT[1],
+                bins=8,
+            ),
+            speed_check=False,
+            trajectories=2,
+        ),
+    )
