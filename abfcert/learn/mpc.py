@@ -1,0 +1,193 @@
+"""Linear MPC baseline: the instance's model linearised about the reference, one cvxpy
+problem built once with DPP parameters and re-solved at every control step.
+
+Reference: on the path at the target speed (``d_e = θ_e = 0``, speed ``v*``, every other
+state 0), zero controls, κ = 0. The continuous Jacobians ``A = ∂f/∂x``, ``B = ∂f/∂u``,
+``E = ∂f/∂κ`` there (central differences of the model's own equations) are discretised by zero-
+order hold over ``Δt_mpc`` (``exp`` of the augmented matrix), so with ``z = x − x_ref``::
+
+    z_{k+1} = A_d z_k + B_d u_k + E_d κ
+
+The steady state of an arc, ``(z_ss κ, u_ss κ)``, solves ``A z_ss + B u_ss + E = 0`` with
+``d_e`` and the speed on the reference (the other states free: heading and slip settle to
+the arc's; the kinematic model gives δ = L κ, θ_e = 0). The problem, over a horizon N, in the
+deviations ``e = z − z_ss κ``, ``w = u − u_ss κ`` (so that every parameter enters affinely
+and the problem is DPP)::
+
+    min  Σ_{k<N} e_kᵀ Q e_k + w_kᵀ R w_k + e_Nᵀ P e_N
+    s.t. e_0 = z(x) − z_ss κ,  e_{k+1} = A_d e_k + B_d w_k,  u_low ≤ w_k + u_ss κ ≤ u_high
+
+with P the discrete algebraic Riccati solution of (A_d, B_d, Q, R) (so without active bounds
+and with κ = 0 the first input is the LQR law ``−K z``). Parameters: ``z_0`` and κ (the
+current curvature; ``use_kappa = False`` passes 0 — the kinematic neural policy does not see
+κ either). The first input ``w_0 + u_ss κ`` is applied (and clipped, as the environment does)
+every env step.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from abfcert.learn.instance import Instance
+from abfcert.systems.simulate import rhs
+
+SOLVER = "OSQP"  # cvxpy's QP interface; warm-started between steps
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """Horizon N steps of ``dt`` seconds; ``q`` the state weights (in state order; missing
+    trailing entries are 0), ``r`` the input weights ``(a, δ)``."""
+
+    horizon: int = 20
+    dt: float = 0.05
+    q: tuple[float, ...] = (1.0, 1.0, 0.1, 0.0, 0.0)
+    r: tuple[float, float] = (0.1, 1.0)
+    use_kappa: bool = True
+    eps: float = 1e-6  # OSQP's absolute and relative tolerances
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    a: np.ndarray  # (n, n) discrete
+    b: np.ndarray  # (n, m)
+    e: np.ndarray  # (n,)
+    z_ss: np.ndarray  # (n,) steady state deviation per unit κ
+    u_ss: np.ndarray  # (m,) steady input per unit κ
+    x_ref: np.ndarray  # (n,)
+
+
+def reference(instance: Instance) -> np.ndarray:
+    x = np.zeros(instance.n_states)
+    x[instance.speed_column] = instance.target_speed
+    return x
+
+
+def linearise(instance: Instance, dt: float, h: float = 1e-6) -> LinearModel:
+    """Central-difference Jacobians of f at the reference, discretised by zero-order hold."""
+    f = rhs(instance.model())
+    n, m = instance.n_states, 2
+    x0, u0, w0 = reference(instance), np.zeros(m), np.zeros(1)
+    z = np.concatenate([x0, u0, w0])
+
+    def col(i: int) -> np.ndarray:
+        p, q = z.copy(), z.copy()
+        p[i] += h
+        q[i] -= h
+        fp = f(p[None, :n], p[None, n : n + m], p[None, n + m :])[0]
+        fq = f(q[None, :n], q[None, n : n + m], q[None, n + m :])[0]
+        return (fp - fq) / (2 * h)  # type: ignore[no-any-return]
+
+    jac = np.stack([col(i) for i in range(n + m + 1)], axis=1)  # (n, n + m + 1)
+    aug = np.zeros((n + m + 1, n + m + 1))
+    aug[:n] = jac * dt
+    phi = scipy.linalg.expm(aug)
+    a_d, b_d, e_d = phi[:n, :n], phi[:n, n : n + m], phi[:n, n + m]
+    z_ss, u_ss = steady_state(instance, jac[:, :n], jac[:, n : n + m], jac[:, n + m])
+    return LinearModel(a_d, b_d, e_d, z_ss, u_ss, x0)
+
+
+def steady_state(
+    instance: Instance, a: np.ndarray, b: np.ndarray, e: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(z_ss, u_ss)`` per unit κ with ``A z_ss + B u_ss + E = 0`` and ``z_ss = 0`` on d_e and
+    the speed (the other states and both inputs free; least squares if not square)."""
+    n = instance.n_states
+    fixed = {instance.d_column, instance.speed_column}
+    free = [i for i in range(n) if i not in fixed]
+    mat = np.concatenate([a[:, free], b], axis=1)
+    sol = np.linalg.lstsq(mat, -e, rcond=None)[0]
+    z_ss = np.zeros(n)
+    z_ss[free] = sol[: len(free)]
+    return z_ss, sol[len(free) :]
+
+
+def weights(instance: Instance, cfg: MPCConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Q, R and the terminal P (discrete Riccati)."""
+    q = np.zeros(instance.n_states)
+    q[: min(len(cfg.q), q.size)] = cfg.q[: q.size]
+    lin = linearise(instance, cfg.dt)
+    qm, rm = np.diag(q), np.diag(cfg.r)
+    p = scipy.linalg.solve_discrete_are(lin.a, lin.b, qm, rm)
+    return qm, rm, p
+
+
+def lqr_gain(instance: Instance, cfg: MPCConfig) -> np.ndarray:
+    """``K = (R + BᵀPB)⁻¹ BᵀPA``: the unconstrained MPC's first input is ``−K z`` at κ = 0."""
+    lin = linearise(instance, cfg.dt)
+    _, rm, p = weights(instance, cfg)
+    return np.linalg.solve(rm + lin.b.T @ p @ lin.b, lin.b.T @ p @ lin.a)  # type: ignore[no-any-return]
+
+
+@dataclass
+class MPC:
+    """The controller: ``policy(x, κ)`` solves one QP per row. ``solve_seconds`` collects the
+    wall time of every solve (cvxpy's ``solve`` call, compilation excluded after the first)."""
+
+    instance: Instance
+    cfg: MPCConfig = field(default_factory=MPCConfig)
+    solve_seconds: list[float] = field(default_factory=list)
+    failures: int = 0
+
+    def __post_init__(self) -> None:
+        import cvxpy as cp
+
+        inst, cfg = self.instance, self.cfg
+        self.lin = linearise(inst, cfg.dt)
+        qm, rm, pm = weights(inst, cfg)
+        n, m, big_n = inst.n_states, 2, cfg.horizon
+        self._z0 = cp.Parameter(n, name="z0")
+        self._kappa = cp.Parameter(name="kappa")
+        e = cp.Variable((n, big_n + 1))
+        w = cp.Variable((m, big_n))
+        self._w = w
+        lin = self.lin
+        lo, hi = inst.action_low[:, None], inst.action_high[:, None]
+        u_ss = lin.u_ss[:, None] @ cp.reshape(self._kappa, (1, 1), order="C")
+        cons = [
+            e[:, 0] == self._z0 - lin.z_ss * self._kappa,
+            e[:, 1:] == lin.a @ e[:, :-1] + lin.b @ w,
+            w + u_ss >= lo,
+            w + u_ss <= hi,
+        ]
+        cost = cp.sum_squares(_root(qm) @ e[:, :-1]) + cp.sum_squares(_root(rm) @ w)
+        cost += cp.quad_form(e[:, big_n], pm)
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
+        assert self.problem.is_dcp(dpp=True)
+
+    @property
+    def name(self) -> str:
+        return "mpc"
+
+    def first_input(self, x: np.ndarray, kappa: float) -> np.ndarray:
+        """Solve at one full state; the first input, clipped to the actuator box. A solve that
+        fails (not optimal) falls back to the steady input and is counted."""
+        self._z0.value = np.asarray(x, dtype=np.float64) - self.lin.x_ref
+        self._kappa.value = float(kappa) if self.cfg.use_kappa else 0.0
+        t0 = time.perf_counter()
+        self.problem.solve(
+            solver=SOLVER, warm_start=True, eps_abs=self.cfg.eps, eps_rel=self.cfg.eps
+        )
+        self.solve_seconds.append(time.perf_counter() - t0)
+        if self.problem.status not in ("optimal", "optimal_inaccurate") or self._w.value is None:
+            self.failures += 1
+            u = self.lin.u_ss * float(self._kappa.value)
+        else:
+            u = np.asarray(self._w.value[:, 0]) + self.lin.u_ss * float(self._kappa.value)
+        return np.clip(u, self.instance.action_low, self.instance.action_high)  # type: ignore[no-any-return]
+
+    def __call__(self, x: np.ndarray, kappa: np.ndarray | None = None) -> np.ndarray:
+        x = np.atleast_2d(x)
+        k = np.zeros(x.shape[0]) if kappa is None else np.asarray(kappa, dtype=np.float64)
+        k = np.broadcast_to(k.reshape(-1), (x.shape[0],))
+        return np.stack([self.first_input(x[i], k[i]) for i in range(x.shape[0])])
+
+
+def _root(m: np.ndarray) -> np.ndarray:
+    """A symmetric square root of a positive semi-definite weight (``‖S x‖² = xᵀ M x``)."""
+    vals, vecs = np.linalg.eigh(m)
+    return (vecs * np.sqrt(np.maximum(vals, 0.0))) @ vecs.T  # type: ignore[no-any-return]
