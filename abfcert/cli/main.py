@@ -36,6 +36,11 @@ out = Console(highlight=False, soft_wrap=True)
 
 
 _LAZY = {
+    "evaluate": (
+        "abfcert.learn.evaluate_cli",
+        "evaluate",
+        "Compare controllers in closed loop against a barrier (the learn extra)",
+    ),
     "export": ("abfcert.exchange.cli", "export_group", "ONNX and VNN-LIB export (the onnx extra)"),
     "import": ("abfcert.exchange.cli", "import_group", "Import ONNX networks (the onnx extra)"),
     "monitor": ("abfcert.monitor.cli", "monitor", "Runtime safety monitor: build, run a trace"),

@@ -9,6 +9,7 @@ from pydantic import BaseModel
 
 from abfcert.schema.candidate import Candidate
 from abfcert.schema.certificate import Statement
+from abfcert.schema.evaluation import Evaluation
 from abfcert.schema.monitor import MonitorStatement
 from abfcert.schema.transitions import QuerySet, TransitionSet
 
@@ -18,6 +19,7 @@ SCHEMAS: dict[str, type[BaseModel]] = {
     "transitions.schema.json": TransitionSet,
     "queries.schema.json": QuerySet,
     "monitor.schema.json": MonitorStatement,
+    "evaluation.schema.json": Evaluation,
 }
 
 
