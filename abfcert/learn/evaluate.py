@@ -193,27 +193,50 @@ def setup(c: Candidate) -> Setup:
     return Setup(c, inst, b, h_lo, h_hi)
 
 
-def initial_states(s: Setup, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` full states with ``B ≥ 0`` (uniform over domain × hidden box, rejected else)."""
+def initial_states(
+    s: Setup, n: int, rng: np.random.Generator, *, within: str = "barrier"
+) -> np.ndarray:
+    """``n`` full states with ``B ≥ 0``, uniform over the barrier's domain (``within =
+    "barrier"``) or over the candidate's initial boxes (``"initial"``) × the hidden-state box,
+    by rejection."""
     inst = s.instance
+    boxes = [(inst.lo, inst.hi)] if within == "barrier" else initial_boxes(s)
     got: list[np.ndarray] = []
     have = 0
+    m = max(4 * n, 1024)
     for _ in range(200):
-        m = max(4 * n, 1024)
         x = np.zeros((m, inst.n_states))
-        x[:, list(inst.obs_columns)] = rng.uniform(inst.lo, inst.hi, size=(m, len(inst.dims)))
+        which = rng.integers(len(boxes), size=m)
+        lo = np.stack([boxes[i][0] for i in which])
+        hi = np.stack([boxes[i][1] for i in which])
+        x[:, list(inst.obs_columns)] = lo + (hi - lo) * rng.random((m, len(inst.dims)))
         if inst.hidden:
-            x[:, list(inst.hidden_columns)] = rng.uniform(s.hidden_lo, s.hidden_hi, (m, len(inst.hidden)))
+            x[:, list(inst.hidden_columns)] = rng.uniform(
+                s.hidden_lo, s.hidden_hi, (m, len(inst.hidden))
+            )
         ok = (s.barrier(x) >= 0) & inst.in_domain(x) & ~inst.unsafe(x)
         got.append(x[ok])
         have += int(ok.sum())
         if have >= n:
             return np.concatenate(got)[:n]
     raise InputError(
-        f"found only {have} states with B ≥ 0 in {200 * max(4 * n, 1024):,} draws; is the "
-        "barrier's safe set empty?",
+        f"found only {have} states with B ≥ 0 in {200 * m:,} draws; is the barrier's safe "
+        "set (inside the chosen region) empty?",
         field="barrier",
     )
+
+
+def initial_boxes(s: Setup) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The candidate's initial boxes over the barrier's dimensions (unlisted ones: the
+    domain's extent)."""
+    inst, out = s.instance, []
+    for box in s.candidate.initial:
+        lo, hi = inst.lo.copy(), inst.hi.copy()
+        for d, a, b in zip(box.dims, box.lo, box.hi, strict=True):
+            i = inst.dims.index(d)
+            lo[i], hi[i] = a, b
+        out.append((lo, hi))
+    return out
 
 
 class Adversary:
@@ -325,6 +348,8 @@ def evaluate(
     n: int = 1000,
     seconds: float = 3.0,
     seed: int = 0,
+    track_seconds: float | None = None,
+    within: str = "barrier",
     show: bool = True,
     keep: int = 20,
 ) -> tuple[Evaluation, Run]:
@@ -337,7 +362,7 @@ def evaluate(
     inst = s.instance
     steps = max(1, round(seconds / inst.dt))
     rng = np.random.default_rng(seed)
-    x0 = initial_states(s, n, rng)
+    x0 = initial_states(s, n, rng, within=within)
     track_seed = int(rng.integers(2**31))
     path, px0 = evaluation_path(inst)
     results, run = [], Run(setup=s)
@@ -368,7 +393,10 @@ def evaluate(
                 run.trajectories[name] = r.states[:, :keep]
                 run.alive[name] = r.alive[:, :keep]
         timed.tick = None
-        tr_run = rollout(inst, timed, px0[None, :], path_steps(inst, path), tracks=path)
+        t_steps = (
+            path_steps(inst, path) if track_seconds is None else round(track_seconds / inst.dt)
+        )
+        tr_run = rollout(inst, timed, px0[None, :], max(1, t_steps), tracks=path)
         run.tracks[name] = tr_run.states[:, 0]
         fails = solver.failures if solver is not None else 0
         results.append(
@@ -390,8 +418,12 @@ def evaluate(
         seconds=steps * inst.dt,
         dt=inst.dt,
         seed=seed,
-        initial_states="uniform over the barrier's domain × the hidden-state box, kept where "
-        "B ≥ 0, not unsafe and inside the full-state box",
+        initial_states=(
+            "uniform over the barrier's domain"
+            if within == "barrier"
+            else "uniform over the candidate's initial boxes"
+        )
+        + " × the hidden-state box, kept where B ≥ 0, not unsafe and inside the full-state box",
         path=EvaluationPath(
             breaks=path.breaks[0].tolist(), kappa=path.kappa[0].tolist(), x0=px0.tolist()
         ),

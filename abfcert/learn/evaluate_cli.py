@@ -60,6 +60,20 @@ Exit codes:
     show_default=True,
     help="simulated time T per trajectory",
 )
+@click.option(
+    "--track-seconds",
+    type=click.FloatRange(0.01, 3600.0),
+    default=None,
+    help="length of the tracking run [default: the whole evaluation path at the target speed]",
+)
+@click.option(
+    "--within",
+    type=click.Choice(["barrier", "initial"]),
+    default="barrier",
+    show_default=True,
+    help="draw the initial states over the whole domain or the candidate's initial set "
+    "(always inside {B ≥ 0})",
+)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option(
     "-o",
@@ -81,6 +95,8 @@ def evaluate(
     controllers: str,
     trajectories: int,
     seconds: float,
+    track_seconds: float | None,
+    within: str,
     seed: int,
     output: str,
     figures: str | None,
@@ -101,7 +117,15 @@ def evaluate(
     data = read_bytes(candidate, what="candidate")
     cand = load_candidate(data)
     ev, run = run_evaluation(
-        cand, data, names, n=trajectories, seconds=seconds, seed=seed, show=not quiet
+        cand,
+        data,
+        names,
+        n=trajectories,
+        seconds=seconds,
+        seed=seed,
+        track_seconds=track_seconds,
+        within=within,
+        show=not quiet,
     )
     text = json.dumps(ev.model_dump(mode="json"), indent=1, allow_nan=False) + "\n"
     write_atomic(out, text.encode())

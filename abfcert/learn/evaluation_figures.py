@@ -113,8 +113,7 @@ def escape_bars(ev: Evaluation, out: Path) -> Path:
     ax.set_xticks(np.arange(len(names)), names)
     ax.set_ylabel("escaped {B ≥ 0} (%)")
     ax.set_title(
-        f"escape rate from {ev.n_trajectories} states inside B ≥ 0, {ev.seconds:g} s "
-        "(Wilson 95 %)",
+        f"escape rate from {ev.n_trajectories} states inside B ≥ 0, {ev.seconds:g} s (Wilson 95 %)",
         fontsize=9,
     )
     ax.legend(fontsize=8)
