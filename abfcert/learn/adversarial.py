@@ -420,7 +420,14 @@ def run_barrier(
         },
     }
     builder = _Builder(
-        cfg, instance, block, holdout, recorded, name, prov, _trajectories(cfg, instance, pol)
+        cfg,
+        instance,
+        block,
+        holdout,
+        recorded,
+        name,
+        prov,
+        _trajectories(cfg, instance, pol, _label(block)),
     )
     loop_mode = cfg.loop_check if instance.hidden else "interval"
     best = min(history, key=_rank) if history else None
@@ -560,7 +567,9 @@ def run_barrier(
     return BarrierRun(cand, data, best_r, history, stages, final, prep, final_sampled)
 
 
-def _trajectories(cfg: BarrierConfig, instance: Instance, pol: Policy) -> list[dict[str, Any]]:
+def _trajectories(
+    cfg: BarrierConfig, instance: Instance, pol: Policy, label: str = "neural"
+) -> list[dict[str, Any]]:
     """``cfg.trajectories`` closed-loop rollouts of 6 s from the initial set on random tracks
     (their own seeded generator: the pipeline's draws do not move), every 5th state over the
     barrier's dimensions — the report draws them against the barrier (paper Fig. 4b)."""
@@ -579,12 +588,19 @@ def _trajectories(cfg: BarrierConfig, instance: Instance, pol: Policy) -> list[d
         pts = instance.observe(r.states[::5, i][keep])
         out.append(
             {
-                "controller": "neural",
+                "controller": label,
                 "dims": list(instance.dims),
                 "points": [[float(v) for v in p] for p in pts],
             }
         )
     return out
+
+
+def _label(block: dict[str, Any]) -> str:
+    """The controller's name on its recorded trajectories: neural, or the analytic law's."""
+    if block.get("kind") != "analytic":
+        return "neural"
+    return str(block.get("name", "analytic")).split(" ")[0][:100]
 
 
 def _rank(e: dict[str, Any]) -> float:

@@ -252,6 +252,34 @@ def train_policy_cmd(system: str, output: str, steps: int | None, seed: int, toy
     _policy_stage(Path(output), steps, seed, toy, _system(system))
 
 
+@train.command("stanley")
+@click.option("--system", type=click.Choice(SYSTEMS), required=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
+@click.option("--k", "k", type=click.FloatRange(0, 100), default=1.0, show_default=True)
+@click.option("--k-soft", type=click.FloatRange(0.01, 100), default=1.0, show_default=True)
+@click.option("--k-v", type=click.FloatRange(0, 100), default=1.0, show_default=True)
+@click.option("--no-feedforward", is_flag=True, help="no curvature feed-forward atan(Lκ)")
+def train_stanley_cmd(
+    system: str, output: str, k: float, k_soft: float, k_v: float, no_feedforward: bool
+) -> None:
+    """Write Stanley's law (an analytic controller block) as a policy file, for
+    ``abfcert train barrier --policy`` (no training: the law is fixed by its gains)."""
+    from abfcert.learn.policy import save_policy
+    from abfcert.learn.stanley import StanleyGains, stanley_block
+
+    from dataclasses import asdict
+
+    from abfcert.cli.paths import output_path
+    from abfcert.learn.instance import INSTANCES
+    from abfcert.learn.progress import say
+
+    inst = INSTANCES[_system(system)]
+    g = StanleyGains(k=k, k_soft=k_soft, k_v=k_v, feedforward=not no_feedforward)
+    out = output_path(output, what="policy", option="--output")
+    save_policy(out, stanley_block(inst, g), {"gains": asdict(g)}, _command())
+    say(f"policy: {out} (Stanley, k = {k}, k_soft = {k_soft}, k_v = {k_v})")
+
+
 @train.command("barrier")
 @click.option("--system", type=click.Choice(SYSTEMS), required=True)
 @click.option(

@@ -88,3 +88,58 @@ class Controller:
         u = np.empty_like(y)
         u[:, list(self.order)] = y
         return np.clip(u, self.u_low, self.u_high)  # type: ignore[no-any-return]
+
+
+@dataclass(frozen=True)
+class AnalyticLaw:
+    """The candidate's analytic controller block (e.g. Stanley) evaluated in float64 through
+    the checker's own parser and expression compiler (the very expressions it bounds),
+    saturated to the actuator box."""
+
+    program: Any  # abfcert.interval.compiler.Program over the variable table
+    order: tuple[int, ...]  # law j drives control order[j]
+    n_vars: int
+    u_low: np.ndarray
+    u_high: np.ndarray
+
+    @staticmethod
+    def from_block(
+        block: dict[str, Any],
+        u_low: np.ndarray,
+        u_high: np.ndarray,
+        controls: tuple[str, ...],
+        variables: tuple[str, ...] = (*STATES, KAPPA),
+    ) -> AnalyticLaw:
+        from fractions import Fraction
+
+        import sympy
+
+        from abfcert.interval.compiler import Program
+        from abfcert.systems.language import symbol
+        from abfcert.systems.parser import parse_expression
+
+        params = dict(block.get("parameters", {}))
+        exact = {symbol(k): sympy.Rational(Fraction(v)) for k, v in params.items()}
+        names = [*variables, *params]
+        laws = [
+            parse_expression(block["laws"][u], names, field=f"controller.laws.{u}").subs(exact)
+            for u in controls
+        ]
+        return AnalyticLaw(
+            Program(laws, [symbol(v) for v in variables]),
+            tuple(range(len(controls))),
+            len(variables),
+            np.asarray(u_low, dtype=np.float64),
+            np.asarray(u_high, dtype=np.float64),
+        )
+
+    def __call__(self, x: np.ndarray, kappa: np.ndarray | None = None) -> np.ndarray:
+        """Controls in the model's order, saturated; rows of ``x`` are full states."""
+        var = np.atleast_2d(x)
+        if var.shape[1] < self.n_vars:
+            k = np.zeros(var.shape[0]) if kappa is None else np.asarray(kappa, dtype=np.float64)
+            k = np.broadcast_to(k.reshape(-1), (var.shape[0],))
+            var = np.column_stack([var, k])
+        outs = self.program.evaluate_point([var[:, i] for i in range(var.shape[1])])
+        u = np.stack([np.broadcast_to(o, var.shape[:1]) for o in outs], axis=1)
+        return np.clip(u, self.u_low, self.u_high)  # type: ignore[no-any-return]

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from abfcert.errors import InputError
-from abfcert.learn.controller import Controller
+from abfcert.learn.controller import AnalyticLaw, Controller
 from abfcert.learn.instance import CONTROLS, KINEMATIC, Instance
 from abfcert.learn.progress import bar, say
 from abfcert.learn.rollouts import rollout
@@ -46,7 +46,12 @@ class PolicyConfig:
     init_high: tuple[float, ...] = (1.5, 0.3, 35.0)
 
 
-def controller(block: dict[str, Any], instance: Instance = KINEMATIC) -> Controller:
+def controller(block: dict[str, Any], instance: Instance = KINEMATIC) -> Controller | AnalyticLaw:
+    """The policy of a controller block: an MLP, or an analytic law (e.g. Stanley)."""
+    if block.get("kind") == "analytic":
+        return AnalyticLaw.from_block(
+            block, instance.action_low, instance.action_high, CONTROLS, instance.variables
+        )
     return Controller.from_block(
         block, instance.action_low, instance.action_high, CONTROLS, instance.variables
     )
@@ -215,19 +220,25 @@ def save_policy(path: Path, block: dict[str, Any], log: dict[str, Any], command:
 
 
 def load_policy(path: Path) -> dict[str, Any]:
-    """The controller block of a policy file (ours, or a candidate's controller)."""
+    """The controller block of a policy file (ours, or a candidate's controller): an MLP, or
+    an analytic law with one law per control (e.g. ``abfcert.learn.stanley.stanley_block``)."""
     from abfcert.schema import parse_json, read_bytes
-    from abfcert.schema.candidate import MLPController
+    from abfcert.schema.candidate import AnalyticController, MLPController
 
     doc = parse_json(read_bytes(path, what="policy"), what="policy")
     block = doc.get("controller", doc) if isinstance(doc, dict) else doc
+    analytic = isinstance(block, dict) and block.get("kind") == "analytic"
     try:
-        MLPController.model_validate(block)
+        (AnalyticController if analytic else MLPController).model_validate(block)
     except Exception as exc:
+        kind = "analytic" if analytic else "MLP"
         raise InputError(
-            f"{path}: not an MLP controller block ({' '.join(str(exc).split())[:300]})"
+            f"{path}: not an {kind} controller block ({' '.join(str(exc).split())[:300]})"
         ) from None
-    if block.get("controls") != list(CONTROLS):
+    if analytic:
+        if sorted(block["laws"]) != sorted(CONTROLS):
+            raise InputError(f"{path}: the analytic controller needs laws for {list(CONTROLS)}")
+    elif block.get("controls") != list(CONTROLS):
         raise InputError(f"{path}: controller controls must be {list(CONTROLS)}")
     return block  # type: ignore[no-any-return]
 

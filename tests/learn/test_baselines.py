@@ -106,3 +106,26 @@ def test_mpc_saturates_and_follows_the_arc() -> None:
     assert u[0].tolist() == [-3.0, -0.5]
     assert u[1] == pytest.approx([0.0, 0.029], abs=1e-5)  # on the path: the arc's δ = L κ
     assert len(mpc.solve_seconds) == 2 and mpc.failures == 0
+
+
+def test_analytic_policy_file_drives_the_pipeline_policy(tmp_path: Path) -> None:
+    """``abfcert train stanley`` writes a policy file whose block the barrier pipeline's
+    ``controller()`` evaluates exactly as the Stanley policy (through the checker's parser)."""
+    from click.testing import CliRunner
+
+    from abfcert.cli.main import cli
+    from abfcert.learn.policy import controller, load_policy
+
+    out = tmp_path / "stanley.json"
+    res = CliRunner().invoke(
+        cli, ["train", "stanley", "--system", "dynamic", "--k", "0.8", "-o", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    pol = controller(load_policy(out), DYNAMIC)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(
+        DYNAMIC.state_lo[:3].tolist() + [-1, -1], DYNAMIC.state_hi[:3].tolist() + [1, 1], (100, 5)
+    )
+    k = rng.uniform(*DYNAMIC.kappa, size=100)
+    want = Stanley(DYNAMIC, StanleyGains(k=0.8))(x, k)
+    np.testing.assert_allclose(pol(x, k), want, rtol=0, atol=1e-14)
