@@ -32,6 +32,62 @@ ROWS = {
     "kinematic": ROOT / "certificates" / "kinematic" / "candidate.json",
     "dynamic": ROOT / "certificates" / "dynamic" / "candidate.json",
 }
+# each controller's own certified barrier, where one exists: (candidate, certificate)
+OWN = {
+    ("kinematic", "neural"): ("certificates/kinematic/candidate.json",
+                              "certificates/kinematic/certificate.json"),
+    ("kinematic", "stanley"): ("certificates/baselines/stanley.candidate.json",
+                               "certificates/baselines/stanley.cert.json"),
+    ("dynamic", "neural"): ("certificates/dynamic/candidate.json",
+                            "certificates/dynamic/interval.cert.json"),
+}  # fmt: skip
+
+
+def _verdict(cert: Path) -> dict[str, Any]:
+    """The certificate's verdict (the signed payload, read without verifying: the shipped
+    certificates are verified by tests/test_shipped.py)."""
+    import base64
+
+    pred = json.loads(base64.b64decode(json.loads(cert.read_text())["payload"]))["predicate"]
+    v = pred["verdict"]
+    return {"summary": v["summary"], "evidence": v["evidence"], "klass": v["klass"],
+            "epsilon": v["epsilon"]}  # fmt: skip
+
+
+def _safe_share(candidate: Path, n: int = 200_000) -> float:
+    """Monte Carlo share of the barrier's domain (observed dimensions) with B ≥ 0."""
+    import numpy as np
+
+    from abfcert.check.problem import compile_candidate
+    from abfcert.schema import load_candidate
+
+    c = load_candidate(candidate.read_bytes())
+    p = compile_candidate(c)
+    x = np.random.default_rng(0).uniform(c.domain.lo, c.domain.hi, (n, len(c.domain.dims)))
+    return float(np.mean(p.barrier.points(x) >= 0))
+
+
+def _own(system: str, controller: str, n: int, seconds: float, seed: int) -> dict[str, Any]:
+    """The controller against its own barrier: the certificate's verdict, the safe set's
+    share of the domain, and the escape rates from inside it (worst and random κ)."""
+    if (system, controller) not in OWN:
+        return {}
+    cand, cert = (ROOT / p for p in OWN[(system, controller)])
+    if not (cand.is_file() and cert.is_file()):
+        return {}
+    from abfcert.learn.evaluate import evaluate
+    from abfcert.schema import load_candidate
+
+    data = cand.read_bytes()
+    ev, _ = evaluate(load_candidate(data), data, ["neural"], n=n, seconds=seconds, seed=seed,
+                     show=False)  # fmt: skip
+    own = ev.model_dump(mode="json")["controllers"][0]
+    return {
+        "certificate": str(cert.relative_to(ROOT)) if cert.is_relative_to(ROOT) else str(cert),
+        **_verdict(cert),
+        "safe_share_of_domain": _safe_share(cand),
+        "escaped_own": {sc["kappa"]: sc["escaped"] for sc in own["scenarios"]},
+    }
 
 
 def _row(system: str, c: dict[str, Any]) -> dict[str, Any]:
@@ -49,15 +105,33 @@ def _row(system: str, c: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _own_text(o: dict[str, Any]) -> str:
+    if not o:
+        return "—"
+    w = o["escaped_own"]["worst"]
+    return (f"{o['summary']}, safe set {100 * o['safe_share_of_domain']:.1f} % of D, "
+            f"escapes it {w['count']}/{w['n']} (worst κ)")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n", type=int, default=1000)
-    ap.add_argument("--n-mpc", type=int, default=60)
+    ap.add_argument("--n-mpc", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--systems", default="kinematic,dynamic")
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument(
+        "--own",
+        action="append",
+        default=[],
+        metavar="SYSTEM:CONTROLLER:CANDIDATE:CERTIFICATE",
+        help="another controller's own barrier (e.g. a Stanley candidate and its certificate)",
+    )
     args = ap.parse_args()
+    for spec in args.own:
+        system, ctrl, cand, cert = spec.split(":")
+        OWN[(system, ctrl)] = (str(Path(cand).resolve()), str(Path(cert).resolve()))
 
     from abfcert.learn.evaluate import evaluate
     from abfcert.schema import load_candidate
@@ -75,10 +149,13 @@ def main() -> None:
             )  # fmt: skip
             doc = ev.model_dump(mode="json")
             runs[f"{system}:{names}"] = {"wall_seconds": round(time.monotonic() - t, 1)}
-            rows += [_row(system, c) for c in doc["controllers"]]
+            for c in doc["controllers"]:
+                row = _row(system, c)
+                row["own_barrier"] = _own(system, c["name"], args.n, args.seconds, args.seed)
+                rows.append(row)
     print(
         f"{'system':9} {'controller':13} {'escape random':>22} {'escape worst':>22} "
-        f"{'unsafe w':>9} {'mean|d_e|':>9} {'max|d_e|':>8} {'ms/step':>8}"
+        f"{'unsafe w':>9} {'mean|d_e|':>9} {'max|d_e|':>8} {'ms/step':>8}  own barrier"
     )
     for r in rows:
 
@@ -89,7 +166,7 @@ def main() -> None:
             f"{r['system']:9} {r['controller']:13} {pct(r['escaped_random']):>22} "
             f"{pct(r['escaped_worst']):>22} {r['unsafe_worst']['count']:>9} "
             f"{r['tracking']['mean_abs_d_e']:9.3f} {r['tracking']['max_abs_d_e']:8.3f} "
-            f"{r['solve_ms']['median']:8.3f}"
+            f"{r['solve_ms']['median']:8.3f}  {_own_text(r['own_barrier'])}"
         )
     OUT.parent.mkdir(parents=True, exist_ok=True)
     doc = {
