@@ -126,7 +126,7 @@ def _barrier_stage(
         resume=resume,
         final_check=final,
         command=_command(),
-        name=f"{system}-sac-barrier",
+        name=f"{system}-{'stanley' if block.get('kind') == 'analytic' else 'sac'}-barrier",
     )
     out.write_bytes(res.data)
     total = time.perf_counter() - t
@@ -264,14 +264,13 @@ def train_stanley_cmd(
 ) -> None:
     """Write Stanley's law (an analytic controller block) as a policy file, for
     ``abfcert train barrier --policy`` (no training: the law is fixed by its gains)."""
-    from abfcert.learn.policy import save_policy
-    from abfcert.learn.stanley import StanleyGains, stanley_block
-
     from dataclasses import asdict
 
     from abfcert.cli.paths import output_path
     from abfcert.learn.instance import INSTANCES
+    from abfcert.learn.policy import save_policy
     from abfcert.learn.progress import say
+    from abfcert.learn.stanley import StanleyGains, stanley_block
 
     inst = INSTANCES[_system(system)]
     g = StanleyGains(k=k, k_soft=k_soft, k_v=k_v, feedforward=not no_feedforward)
