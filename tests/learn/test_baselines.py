@@ -123,9 +123,9 @@ def test_analytic_policy_file_drives_the_pipeline_policy(tmp_path: Path) -> None
     assert res.exit_code == 0, res.output
     pol = controller(load_policy(out), DYNAMIC)
     rng = np.random.default_rng(0)
-    x = rng.uniform(
-        DYNAMIC.state_lo[:3].tolist() + [-1, -1], DYNAMIC.state_hi[:3].tolist() + [1, 1], (100, 5)
-    )
+    lo = [*DYNAMIC.state_lo[:3].tolist(), -1.0, -1.0]
+    hi = [*DYNAMIC.state_hi[:3].tolist(), 1.0, 1.0]
+    x = rng.uniform(lo, hi, (100, 5))
     k = rng.uniform(*DYNAMIC.kappa, size=100)
     want = Stanley(DYNAMIC, StanleyGains(k=0.8))(x, k)
     np.testing.assert_allclose(pol(x, k), want, rtol=0, atol=1e-14)
