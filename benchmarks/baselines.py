@@ -50,7 +50,8 @@ def _verdict(cert: Path) -> dict[str, Any]:
 
     pred = json.loads(base64.b64decode(json.loads(cert.read_text())["payload"]))["predicate"]
     v = pred["verdict"]
-    return {"summary": v["summary"], "evidence": v["evidence"], "klass": v["klass"],
+    summary = v.get("summary") or f"{v['evidence']} {v['klass']} (ε = {100 * v['epsilon']:.3g} %)"
+    return {"summary": summary, "evidence": v["evidence"], "klass": v["klass"],
             "epsilon": v["epsilon"]}  # fmt: skip
 
 
