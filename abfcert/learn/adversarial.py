@@ -438,7 +438,7 @@ def run_barrier(
         ) -> np.ndarray:
             return observed_successors(instance, pol, full, over)
 
-        trajectories = _trajectories(cfg, instance, pol)
+        trajectories = _trajectories(cfg, instance, pol, _label(block))
     prov = {
         "command": command,
         "seeds": {"barrier": cfg.seed},
@@ -604,7 +604,9 @@ def run_barrier(
     return BarrierRun(cand, data, best_r, history, stages, final, prep, final_sampled)
 
 
-def _trajectories(cfg: BarrierConfig, instance: Instance, pol: Policy) -> list[dict[str, Any]]:
+def _trajectories(
+    cfg: BarrierConfig, instance: Instance, pol: Policy, label: str = "neural"
+) -> list[dict[str, Any]]:
     """``cfg.trajectories`` closed-loop rollouts of 6 s from the initial set on random tracks
     (their own seeded generator: the pipeline's draws do not move), every 5th state over the
     barrier's dimensions — the report draws them against the barrier (paper Fig. 4b)."""
@@ -623,12 +625,19 @@ def _trajectories(cfg: BarrierConfig, instance: Instance, pol: Policy) -> list[d
         pts = instance.observe(r.states[::5, i][keep])
         out.append(
             {
-                "controller": "neural",
+                "controller": label,
                 "dims": list(instance.dims),
                 "points": [[float(v) for v in p] for p in pts],
             }
         )
     return out
+
+
+def _label(block: dict[str, Any]) -> str:
+    """The controller's name on its recorded trajectories: neural, or the analytic law's."""
+    if block.get("kind") != "analytic":
+        return "neural"
+    return str(block.get("name", "analytic")).split(" ")[0][:100]
 
 
 def _rank(e: dict[str, Any]) -> float:

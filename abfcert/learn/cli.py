@@ -147,7 +147,7 @@ def _barrier_stage(
         resume=resume,
         final_check=final,
         command=_command(),
-        name=f"{system}-sac-barrier",
+        name=f"{system}-{'stanley' if block.get('kind') == 'analytic' else 'sac'}-barrier",
     )
     out.write_bytes(res.data)
     total = time.perf_counter() - t
@@ -379,6 +379,33 @@ def _ppo_stage(
         f"mean return {m['mean_return']:.1f} on the evaluation set, failed {m['failed_share']:.0%}; "
         f"{len(log['guidance_events'])} barrier refreshes; {log['wall_seconds']:.0f} s)"
     )
+
+
+@train.command("stanley")
+@click.option("--system", type=click.Choice(SYSTEMS), required=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
+@click.option("--k", "k", type=click.FloatRange(0, 100), default=1.0, show_default=True)
+@click.option("--k-soft", type=click.FloatRange(0.01, 100), default=1.0, show_default=True)
+@click.option("--k-v", type=click.FloatRange(0, 100), default=1.0, show_default=True)
+@click.option("--no-feedforward", is_flag=True, help="no curvature feed-forward atan(Lκ)")
+def train_stanley_cmd(
+    system: str, output: str, k: float, k_soft: float, k_v: float, no_feedforward: bool
+) -> None:
+    """Write Stanley's law (an analytic controller block) as a policy file, for
+    ``abfcert train barrier --policy`` (no training: the law is fixed by its gains)."""
+    from dataclasses import asdict
+
+    from abfcert.cli.paths import output_path
+    from abfcert.learn.instance import INSTANCES
+    from abfcert.learn.policy import save_policy
+    from abfcert.learn.progress import say
+    from abfcert.learn.stanley import StanleyGains, stanley_block
+
+    inst = INSTANCES[_system(system)]
+    g = StanleyGains(k=k, k_soft=k_soft, k_v=k_v, feedforward=not no_feedforward)
+    out = output_path(output, what="policy", option="--output")
+    save_policy(out, stanley_block(inst, g), {"gains": asdict(g)}, _command())
+    say(f"policy: {out} (Stanley, k = {k}, k_soft = {k_soft}, k_v = {k_v})")
 
 
 @train.command("barrier")
