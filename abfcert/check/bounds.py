@@ -69,6 +69,11 @@ class LeafBounds:
     g_hi: F64
     lie_lo: F64
     lie_hi: F64
+    # sample-and-hold: each leaf's enclosure of its hold period's states (n, n_states); a
+    # sub-leaf starts its own contraction from it (see :func:`held_enclosure`)
+    e_lo: F64 | None = None
+    e_hi: F64 | None = None
+    e32: F64 | None = None  # a float32 controller's error bound over a box containing it
 
 
 CONTRACTIONS = 8
@@ -83,7 +88,14 @@ def held_state_boxes(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, 
     return e_lo, e_hi
 
 
-def held_enclosure(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F64, F64 | None]:
+def held_enclosure(
+    p: Problem,
+    v_lo: F64,
+    v_hi: F64,
+    dt: float,
+    start: tuple[F64, F64] | None = None,
+    start_e32: F64 | None = None,
+) -> tuple[F64, F64, F64 | None]:
     """Sample-and-hold: an enclosure ``E`` of every state of the current hold period before a
     state of the boxes ``X`` (the variable boxes ``v``), so that the held control lies in
     ``sat(π(E))``.
@@ -101,7 +113,13 @@ def held_enclosure(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F6
 
     The contraction keeps the held control's range the policy's over the states it can come
     from, not the whole actuator box (a Picard test over U grows with U). Every step is an
-    outward-rounded interval operation; the result is intersected with D × H. Also returned:
+    outward-rounded interval operation; the result is intersected with D × H.
+
+    ``start`` (per row, over the states) replaces D in E₀ by an enclosure already proved for a
+    box containing X — a refined leaf's parent: a trajectory reaching X at ``t`` is in the
+    parent box at ``t``, so its period's states lie in the parent's enclosure, and the float32
+    error bound over the parent's ``E₀`` (``start_e32``) holds over every enclosure contracted
+    from it. Also returned:
     a float32 controller's output error bound over ``E₀``, valid over every ``E_n ⊆ E₀``
     (None for an exact controller)."""
     n_s = len(p.states)
@@ -117,8 +135,11 @@ def held_enclosure(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F6
         c = Interval(x.lo[rows], x.hi[rows]) - back * Interval(f_lo, f_hi)
         return np.maximum(e_lo, c.lo), np.minimum(e_hi, c.hi)  # NaN bounds: nothing contracts
 
-    e_lo = np.broadcast_to(d_lo, (n, n_s)).copy()
-    e_hi = np.broadcast_to(d_hi, (n, n_s)).copy()
+    if start is None:
+        e_lo = np.broadcast_to(d_lo, (n, n_s)).copy()
+        e_hi = np.broadcast_to(d_hi, (n, n_s)).copy()
+    else:
+        e_lo, e_hi = start[0].copy(), start[1].copy()
     every = np.arange(n)
     u_shape = (n, p.control_lo.size)
     e_lo, e_hi = period(
@@ -129,8 +150,8 @@ def held_enclosure(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F6
         every,
     )
     rows = np.arange(n)  # the leaves still contracting by more than CONTRACTION_GAIN
-    e32 = None  # a float32 controller's error over E₀ bounds it over every E_n ⊆ E₀
-    if isinstance(p.policy, MLPPolicy) and p.policy.float32 is not None:
+    e32 = start_e32  # a float32 controller's error over E₀ bounds it over every E_n ⊆ E₀
+    if e32 is None and isinstance(p.policy, MLPPolicy) and p.policy.float32 is not None:
         c_lo, c_hi = v_lo.copy(), v_hi.copy()
         c_lo[:, :n_s], c_hi[:, :n_s] = e_lo, e_hi
         e32 = p.policy.float32_error(c_lo, c_hi)
@@ -153,28 +174,47 @@ def held_enclosure(p: Problem, v_lo: F64, v_hi: F64, dt: float) -> tuple[F64, F6
     return out_lo, out_hi, e32
 
 
-def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64) -> tuple[F64, ...]:
+def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64, *start: F64) -> tuple[F64, ...]:
     b_lo, b_hi, g_lo, g_hi = p.barrier.value_and_gradient_bounds(lo, hi, tight=tight)
     v_lo, v_hi = variable_boxes(p, lo, hi)
+    held: tuple[F64, ...] = ()
     if p.hold_dt is not None:  # the held control was computed up to dt earlier
-        e_lo, e_hi, e32 = held_enclosure(p, v_lo, v_hi, p.hold_dt)
+        s = (start[0], start[1]) if start else None
+        s32 = start[2] if len(start) > 2 and start[2].shape[1] else None
+        e_lo, e_hi, e32 = held_enclosure(p, v_lo, v_hi, p.hold_dt, s, s32)
         u_lo, u_hi = control_bounds(p, e_lo, e_hi, tight=tight, float32_error=e32)
+        n_s = len(p.states)
+        e32_out = np.empty((lo.shape[0], 0)) if e32 is None else e32
+        held = (e_lo[:, :n_s], e_hi[:, :n_s], e32_out)
     else:
         u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
     f_lo, f_hi = f_bounds(p, v_lo, v_hi, u_lo, u_hi)
     fd = list(p.f_dims)
     lie_lo = dot_lower(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])
     lie_hi = dot_upper(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])
-    return b_lo, b_hi, g_lo, g_hi, lie_lo, lie_hi
+    return b_lo, b_hi, g_lo, g_hi, lie_lo, lie_hi, *held
 
 
-def leaf_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> LeafBounds:
-    """Barrier, gradient and Lie-derivative bounds over each leaf (rows of lo/hi)."""
+def leaf_bounds(
+    p: Problem,
+    lo: F64,
+    hi: F64,
+    *,
+    tight: bool = True,
+    start: tuple[F64, F64, F64] | None = None,
+) -> LeafBounds:
+    """Barrier, gradient and Lie-derivative bounds over each leaf (rows of lo/hi); in the
+    sample-and-hold loop also each leaf's hold-period enclosure, contracted from ``start``
+    (the enclosures of boxes containing the leaves, and their float32 error bounds: (n, 0) for
+    an exact controller) when given, else from D."""
     if lo.shape[0] == 0:
         e = np.empty(0)
         g = np.empty((0, lo.shape[1]))
-        return LeafBounds(e, e, g, g, e, e)
-    out = map_fixed_batches(lambda a, b: _leaf_bounds_rows(p, tight, a, b), [lo, hi])
+        held = np.empty((0, len(p.states)))
+        e32 = np.empty((0, 0))
+        return LeafBounds(e, e, g, g, e, e, *((held, held, e32) if p.hold_dt is not None else ()))
+    arrays = [lo, hi, *(start or ())]
+    out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, a, b, *s), arrays)
     return LeafBounds(*out)
 
 

@@ -28,7 +28,8 @@ from abfcert.interval.rounding import F64
 
 @dataclass(frozen=True)
 class Leaves:
-    """Pending leaves: the cell (row) each belongs to, its box, Lie lower bound and gradient."""
+    """Pending leaves: the cell (row) each belongs to, its box, Lie lower bound and gradient,
+    and (sample-and-hold) its hold-period enclosure, (n, 0) otherwise."""
 
     owner: np.ndarray
     lo: F64
@@ -36,6 +37,9 @@ class Leaves:
     lie: F64
     g_lo: F64
     g_hi: F64
+    e_lo: F64
+    e_hi: F64
+    e32: F64
 
     @property
     def size(self) -> int:
@@ -49,11 +53,23 @@ class Leaves:
             self.lie[rows],
             self.g_lo[rows],
             self.g_hi[rows],
+            self.e_lo[rows],
+            self.e_hi[rows],
+            self.e32[rows],
         )
 
     @staticmethod
     def of(owner: np.ndarray, lo: F64, hi: F64, lb: LeafBounds) -> Leaves:
-        return Leaves(owner, lo, hi, lb.lie_lo, lb.g_lo, lb.g_hi)
+        none = np.empty((owner.size, 0))
+        e_lo = none if lb.e_lo is None else lb.e_lo
+        e_hi = none if lb.e_hi is None else lb.e_hi
+        e32 = none if lb.e32 is None else lb.e32
+        return Leaves(owner, lo, hi, lb.lie_lo, lb.g_lo, lb.g_hi, e_lo, e_hi, e32)
+
+    @property
+    def held(self) -> tuple[F64, F64, F64] | None:
+        """The hold-period enclosures and float32 error bounds (sample-and-hold), else None."""
+        return (self.e_lo, self.e_hi, self.e32) if self.e_lo.shape[1] else None
 
     @staticmethod
     def concat(a: Leaves, b: Leaves) -> Leaves:
@@ -141,6 +157,24 @@ class _Cells:
         )
 
 
+def _rows_of(lb: LeafBounds, rows: np.ndarray) -> LeafBounds:
+    """The bounds of the leaves ``rows``."""
+    e_lo = None if lb.e_lo is None else lb.e_lo[rows]
+    e_hi = None if lb.e_hi is None else lb.e_hi[rows]
+    e32 = None if lb.e32 is None else lb.e32[rows]
+    return LeafBounds(
+        lb.b_lo[rows],
+        lb.b_hi[rows],
+        lb.g_lo[rows],
+        lb.g_hi[rows],
+        lb.lie_lo[rows],
+        lb.lie_hi[rows],
+        e_lo,
+        e_hi,
+        e32,
+    )
+
+
 def _move(active: Leaves, frozen: Leaves, stop: np.ndarray) -> tuple[Leaves, Leaves]:
     """The leaves of cells ``stop`` (a per-cell mask) move from active to frozen (pending)."""
     hit = stop[active.owner]
@@ -155,15 +189,20 @@ def _next_level(p: Problem, s: Settings, c: _Cells, active: Leaves, level: int) 
     k = 1 << active.lo.shape[1]
     ch_lo, ch_hi, _ = split(active.lo, active.hi)
     parent = np.repeat(active.owner, k)
+    # a child inherits its parent's hold-period enclosure (as it contains the child's)
+    keep = np.repeat(np.arange(active.size), k)
     real = split_mask(ch_lo, ch_hi)
     c.lie_worst[np.unique(active.owner)] = np.inf  # refined: worst over the new leaves
-    ch_lo, ch_hi, parent = ch_lo[real], ch_hi[real], parent[real]
+    ch_lo, ch_hi, parent, keep = ch_lo[real], ch_hi[real], parent[real], keep[real]
     vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
     crossing = ~((vb_hi < 0) | (vb_lo > 0))  # NaN bounds prove nothing: kept
     ch_lo, ch_hi, parent = ch_lo[crossing], ch_hi[crossing], parent[crossing]
+    keep = keep[crossing]
     c.leaves += np.bincount(parent, minlength=n)
     c.depth[np.unique(parent)] = level
-    clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight)
+    held = active.held
+    start = None if held is None else (held[0][keep], held[1][keep], held[2][keep])
+    clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight, start=start)
     good = certifies(p, clb, s.tau)
     np.add.at(
         c.area_total,
@@ -197,7 +236,7 @@ def refine(
     c = _Cells.start(lb, ok0)
     c.area_total[ok0] = level_set_area(lb.g_lo[ok0], lb.g_hi[ok0], lo[ok0], hi[ok0], dom_w)
     rows = np.nonzero(~ok0)[0]
-    active = Leaves(rows, lo[rows], hi[rows], lb.lie_lo[rows], lb.g_lo[rows], lb.g_hi[rows])
+    active = Leaves.of(rows, lo[rows], hi[rows], _rows_of(lb, rows))
     frozen = active.take(np.empty(0, dtype=np.int64))
     k = 1 << lo.shape[1]
     for level in range(1, (0 if s.near_boundary_only else s.depth) + 1):

@@ -110,3 +110,47 @@ def test_the_contraction_is_what_makes_it_tight(monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setattr(bounds, "CONTRACTIONS", 0)
     loose = run(held(DT_STAR / 4)).predicate.counts.certified
     assert loose < tight
+
+
+def _quarters(lo: np.ndarray, hi: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The quarter of each box (split at its centre) that holds each end point."""
+    mid = 0.5 * (lo + hi)
+    upper = ends >= mid
+    return np.where(upper, mid, lo), np.where(upper, hi, mid)
+
+
+@pytest.mark.parametrize(("start_from", "expect_outside"), [("parent", False), ("child", True)])
+def test_a_sub_leaf_contracts_soundly_from_its_parents_enclosure(
+    start_from: str, expect_outside: bool
+) -> None:
+    """Refinement: a sub-leaf's enclosure starts from its parent's (a trajectory reaching the
+    sub-leaf reaches the parent box at the same time) and still holds every simulated period
+    ending in it; started instead from an enclosure of the sub-leaf box itself (a mutation: not
+    an enclosure of the period), simulated periods leave it."""
+    dt = 0.9 * DT_STAR
+    p = compile_candidate(load_candidate(to_bytes(held(dt))))
+    grid = Grid.build([-2.0, -2.0], [2.0, 2.0], [40, 40])
+    ends, paths = _simulated_periods(dt, 20_000, seed=11)
+    idx = [
+        np.clip(np.searchsorted(e, ends[:, i], side="right") - 1, 0, 39)
+        for i, e in enumerate(grid.edges)
+    ]
+    lo, hi = grid.boxes(np.ravel_multi_index(tuple(idx), grid.shape))
+    parent_e = held_state_boxes(p, *variable_boxes(p, lo, hi), dt)
+    c_lo, c_hi = _quarters(lo, hi, ends)
+    start = (parent_e[0][:, :2], parent_e[1][:, :2]) if start_from == "parent" else (c_lo, c_hi)
+    e_lo, e_hi, _ = bounds.held_enclosure(p, *variable_boxes(p, c_lo, c_hi), dt, start)
+    assert np.all(e_lo[:, :2] >= parent_e[0][:, :2]) and np.all(e_hi[:, :2] <= parent_e[1][:, :2])
+    inside = (paths >= e_lo[:, None, :2]) & (paths <= e_hi[:, None, :2])
+    outside = int((~inside.all(axis=2)).sum())
+    assert (outside > 0) == expect_outside, outside
+
+
+def test_refinement_inherits_the_enclosure_and_decides_as_before() -> None:
+    """The held loop's refined check (sub-leaves from their parents' enclosures) proves the
+    known answer at Δt*/4 and certifies nothing on the circle above Δt*, at depth 4 too."""
+    c = held(DT_STAR / 4, cells=12)
+    pred = run(c, depth=4).predicate
+    assert (pred.verdict.evidence, pred.verdict.klass) == ("proved", "barrier"), pred.verdict
+    pred = run(held(1.2 * DT_STAR, cells=12), depth=4).predicate
+    assert pred.counts.certified_with_zero == 0

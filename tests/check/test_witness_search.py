@@ -34,7 +34,18 @@ def _leaves(
     lo = np.array([b[0] for b in boxes])
     hi = np.array([b[1] for b in boxes])
     lb = leaf_bounds(p, lo, hi)
-    return Leaves(np.zeros(len(boxes), dtype=np.int64), lo, hi, np.array(lie_lo), lb.g_lo, lb.g_hi)
+    none = np.empty((len(boxes), 0))  # continuous loop: no hold-period enclosures
+    return Leaves(
+        np.zeros(len(boxes), dtype=np.int64),
+        lo,
+        hi,
+        np.array(lie_lo),
+        lb.g_lo,
+        lb.g_hi,
+        none,
+        none,
+        none,
+    )
 
 
 def _two_leaves(p: Problem, r: float) -> Leaves:
