@@ -94,19 +94,19 @@ def _policy_stage(
 
 
 def _deployable(block: dict[str, Any], precision: str | None) -> None:
-    """Refuse, before any work, a policy that cannot execute in ``precision``."""
-    if precision != "float32":
+    """Refuse, before any work, a policy that cannot execute in ``precision`` (the candidate
+    schema's own rule: a float32 network's weights, biases and output bounds are binary32)."""
+    if precision is None:
         return
-    import numpy as np
+    if block.get("kind") != "mlp":
+        raise InputError("--precision applies to network (mlp) policies only")
+    from abfcert.schema import validate
+    from abfcert.schema.candidate import MLPController
 
-    for i, layer in enumerate(block.get("layers", [])):
-        for key in ("weights", "bias"):
-            w = np.asarray(layer[key], dtype=np.float64)
-            if not np.array_equal(w.astype(np.float32).astype(np.float64), w):
-                raise InputError(
-                    f"--precision float32: the policy's layers[{i}].{key} are not binary32 "
-                    "numbers (export the torch weights as they are, or certify float64)"
-                )
+    try:
+        validate(MLPController, {**block, "precision": precision}, what="policy")
+    except InputError as exc:
+        raise InputError(f"--precision {precision}: {exc}") from None
 
 
 def _barrier_stage(

@@ -179,5 +179,5 @@ def test_cli_barrier_for_the_deployed_loop(
             "float32",
         ],
     )
-    assert bad.exit_code == 2 and "layers[0].bias are not binary32" in bad.output
+    assert bad.exit_code == 2 and "layers[0].bias are not all binary32" in bad.output
     assert not (tmp_path / "x.json").exists()
