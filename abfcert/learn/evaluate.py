@@ -154,7 +154,7 @@ def baseline(name: str, c: Candidate, instance: Instance) -> tuple[Policy, str, 
         cfg = m.cfg
         return (
             m,
-            f"linear MPC (cvxpy DPP, {SOLVER}), model ZOH-linearised at the reference, "
+            f"linear MPC ({SOLVER} on the condensed QP; cvxpy DPP form as the reference), model ZOH-linearised at the reference, "
             f"horizon {cfg.horizon} × {cfg.dt} s, Q = diag{cfg.q[: instance.n_states]}, "
             f"R = diag{cfg.r}, Riccati terminal cost, reads κ: {cfg.use_kappa}; re-solved every "
             f"{instance.dt} s step; saturated",

@@ -22,6 +22,19 @@ and with κ = 0 the first input is the LQR law ``−K z``). Parameters: ``z_0`` 
 current curvature; ``use_kappa = False`` passes 0 — the kinematic neural policy does not see
 κ either). The first input ``w_0 + u_ss κ`` is applied (and clipped, as the environment does)
 every env step.
+
+Two backends solve that one QP. ``"cvxpy"`` is the problem above as written (the reference).
+``"osqp"`` (the default) is the same QP condensed by hand and handed to OSQP once: with the
+stacked deviations ``E = Φ e_0 + Γ W`` and ``Q̄ = blkdiag(Q, …, Q, P)``::
+
+    min_W  ½ Wᵀ (2 (Γᵀ Q̄ Γ + R̄)) W + (2 Γᵀ Q̄ Φ e_0)ᵀ W   s.t.  u_low − u_ss κ ≤ W ≤ u_high − u_ss κ
+
+so each step only updates the linear term and the bounds (``OSQP.update``; warm-started,
+solution polished). When the unconstrained minimiser ``−H⁻¹ F e_0`` satisfies the bounds it is
+the QP's exact solution (the problem is strictly convex) and OSQP is not called. cvxpy spends
+2–5 ms per call mapping the parameters into its canonical form; the condensed solve takes
+0.2–0.4 ms, which is what makes 1,000 MPC trajectories affordable. A test holds both backends
+to an exact active-set solution of the same QP.
 """
 
 from __future__ import annotations
@@ -35,7 +48,8 @@ import scipy.linalg
 from abfcert.learn.instance import Instance
 from abfcert.systems.simulate import rhs
 
-SOLVER = "OSQP"  # cvxpy's QP interface; warm-started between steps
+SOLVER = "OSQP"  # both backends; warm-started between steps
+BACKENDS = ("osqp", "cvxpy")
 
 
 @dataclass(frozen=True)
@@ -49,6 +63,7 @@ class MPCConfig:
     r: tuple[float, float] = (0.1, 1.0)
     use_kappa: bool = True
     eps: float = 1e-6  # OSQP's absolute and relative tolerances
+    backend: str = "osqp"  # "osqp": the condensed QP; "cvxpy": the DPP problem as written
 
 
 @dataclass(frozen=True)
@@ -123,10 +138,33 @@ def lqr_gain(instance: Instance, cfg: MPCConfig) -> np.ndarray:
     return np.linalg.solve(rm + lin.b.T @ p @ lin.b, lin.b.T @ p @ lin.a)  # type: ignore[no-any-return]
 
 
+def condensed(
+    lin: LinearModel, qm: np.ndarray, rm: np.ndarray, pm: np.ndarray, horizon: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(H, F)`` of the condensed QP: cost ``Wᵀ H W + 2 (F e_0)ᵀ W + const`` over the stacked
+    inputs ``W = (w_0, …, w_{N−1})``, from ``E = Φ e_0 + Γ W`` and ``Q̄ = blkdiag(Q, …, Q, P)``:
+    ``H = Γᵀ Q̄ Γ + R̄``, ``F = Γᵀ Q̄ Φ``."""
+    n, m = lin.b.shape
+    phi = np.zeros(((horizon + 1) * n, n))
+    gam = np.zeros(((horizon + 1) * n, horizon * m))
+    ak = np.eye(n)
+    for k in range(horizon + 1):
+        phi[k * n : (k + 1) * n] = ak
+        ak = lin.a @ ak
+    for k in range(1, horizon + 1):
+        # e_k = A e_{k−1} + B w_{k−1}
+        gam[k * n : (k + 1) * n] = lin.a @ gam[(k - 1) * n : k * n]
+        gam[k * n : (k + 1) * n, (k - 1) * m : k * m] += lin.b
+    qbar = scipy.linalg.block_diag(*([qm] * horizon + [pm]))
+    rbar = scipy.linalg.block_diag(*([rm] * horizon))
+    h = gam.T @ qbar @ gam + rbar
+    return (h + h.T) / 2, gam.T @ qbar @ phi
+
+
 @dataclass
 class MPC:
     """The controller: ``policy(x, κ)`` solves one QP per row. ``solve_seconds`` collects the
-    wall time of every solve (cvxpy's ``solve`` call, compilation excluded after the first)."""
+    wall time of every solve (the solver call only; set-up excluded)."""
 
     instance: Instance
     cfg: MPCConfig = field(default_factory=MPCConfig)
@@ -134,10 +172,37 @@ class MPC:
     failures: int = 0
 
     def __post_init__(self) -> None:
+        if self.cfg.backend not in BACKENDS:
+            raise ValueError(f"MPC backend {self.cfg.backend!r} (known: {', '.join(BACKENDS)})")
+        self.lin = linearise(self.instance, self.cfg.dt)
+        if self.cfg.backend == "cvxpy":
+            self._build_cvxpy()
+        else:
+            self._build_osqp()
+
+    def _build_osqp(self) -> None:
+        import osqp
+        import scipy.sparse as sp
+
+        inst, cfg = self.instance, self.cfg
+        qm, rm, pm = weights(inst, cfg)
+        h, self._f = condensed(self.lin, qm, rm, pm, cfg.horizon)
+        nw = h.shape[0]
+        self._gain = np.linalg.solve(h, self._f)  # unconstrained minimiser W = −H⁻¹F e_0
+        self._lo = np.tile(inst.action_low, cfg.horizon)
+        self._hi = np.tile(inst.action_high, cfg.horizon)
+        self._uss = np.tile(self.lin.u_ss, cfg.horizon)
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(
+            P=sp.csc_matrix(np.triu(2 * h)), q=np.zeros(nw), A=sp.identity(nw, format="csc"),
+            l=self._lo.copy(), u=self._hi.copy(), eps_abs=cfg.eps, eps_rel=cfg.eps,
+            polish=True, warm_starting=True, verbose=False,
+        )  # fmt: skip
+
+    def _build_cvxpy(self) -> None:
         import cvxpy as cp
 
         inst, cfg = self.instance, self.cfg
-        self.lin = linearise(inst, cfg.dt)
         qm, rm, pm = weights(inst, cfg)
         n, m, big_n = inst.n_states, 2, cfg.horizon
         self._z0 = cp.Parameter(n, name="z0")
@@ -166,19 +231,42 @@ class MPC:
     def first_input(self, x: np.ndarray, kappa: float) -> np.ndarray:
         """Solve at one full state; the first input, clipped to the actuator box. A solve that
         fails (not optimal) falls back to the steady input and is counted."""
-        self._z0.value = np.asarray(x, dtype=np.float64) - self.lin.x_ref
-        self._kappa.value = float(kappa) if self.cfg.use_kappa else 0.0
+        k = float(kappa) if self.cfg.use_kappa else 0.0
+        z0 = np.asarray(x, dtype=np.float64) - self.lin.x_ref
+        w0 = self._solve_osqp(z0, k) if self.cfg.backend == "osqp" else self._solve_cvxpy(z0, k)
+        if w0 is None:
+            self.failures += 1
+            w0 = np.zeros_like(self.lin.u_ss)
+        u = w0 + self.lin.u_ss * k
+        return np.clip(u, self.instance.action_low, self.instance.action_high)  # type: ignore[no-any-return]
+
+    def _solve_osqp(self, z0: np.ndarray, kappa: float) -> np.ndarray | None:
+        e0 = z0 - self.lin.z_ss * kappa
+        shift = self._uss * kappa
+        t0 = time.perf_counter()
+        w = -(self._gain @ e0)
+        if np.all(w >= self._lo - shift) and np.all(w <= self._hi - shift):
+            # no bound active: the unconstrained minimiser is the QP's exact solution
+            self.solve_seconds.append(time.perf_counter() - t0)
+            return w[: self.lin.u_ss.size]
+        self._osqp.update(q=2 * (self._f @ e0), l=self._lo - shift, u=self._hi - shift)
+        res = self._osqp.solve(raise_error=False)
+        self.solve_seconds.append(time.perf_counter() - t0)
+        if res.info.status not in ("solved", "solved inaccurate") or res.x is None:
+            return None
+        return np.asarray(res.x[: self.lin.u_ss.size])
+
+    def _solve_cvxpy(self, z0: np.ndarray, kappa: float) -> np.ndarray | None:
+        self._z0.value = z0
+        self._kappa.value = kappa
         t0 = time.perf_counter()
         self.problem.solve(
             solver=SOLVER, warm_start=True, eps_abs=self.cfg.eps, eps_rel=self.cfg.eps
         )
         self.solve_seconds.append(time.perf_counter() - t0)
         if self.problem.status not in ("optimal", "optimal_inaccurate") or self._w.value is None:
-            self.failures += 1
-            u = self.lin.u_ss * float(self._kappa.value)
-        else:
-            u = np.asarray(self._w.value[:, 0]) + self.lin.u_ss * float(self._kappa.value)
-        return np.clip(u, self.instance.action_low, self.instance.action_high)  # type: ignore[no-any-return]
+            return None
+        return np.asarray(self._w.value[:, 0])
 
     def __call__(self, x: np.ndarray, kappa: np.ndarray | None = None) -> np.ndarray:
         x = np.atleast_2d(x)

@@ -82,11 +82,12 @@ def test_mpc_linearisation_kinematic_by_hand() -> None:
     assert lin.b[:, 1] == pytest.approx([30 * b_theta * 0.05 / 2, b_theta, 0.0], abs=1e-6)
 
 
+@pytest.mark.parametrize("backend", ["osqp", "cvxpy"])
 @pytest.mark.parametrize("instance", [KINEMATIC, DYNAMIC], ids=["kinematic", "dynamic"])
-def test_mpc_first_input_is_lqr_when_no_bound_is_active(instance) -> None:  # type: ignore[no-untyped-def]
+def test_mpc_first_input_is_lqr_when_no_bound_is_active(instance, backend) -> None:  # type: ignore[no-untyped-def]
     from abfcert.learn.mpc import MPC, MPCConfig, lqr_gain
 
-    cfg = MPCConfig(horizon=10, eps=1e-9)
+    cfg = MPCConfig(horizon=10, eps=1e-9, backend=backend)
     mpc = MPC(instance, cfg)
     x = np.zeros(instance.n_states)
     x[0], x[1] = 0.02, -0.01
@@ -96,6 +97,53 @@ def test_mpc_first_input_is_lqr_when_no_bound_is_active(instance) -> None:  # ty
     want = -k @ (x - mpc.lin.x_ref)
     assert np.all(np.abs(want) < instance.action_high * 0.5)  # no bound is active
     np.testing.assert_allclose(u, want, atol=1e-5)
+
+
+def _box_qp_reference(mpc, x: np.ndarray, kappa: float) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The QP's first input by an exact active-set method (scipy's BVLS) on the condensed
+    problem written as a bounded least-squares one: with H = LLᵀ, Wᵀ H W + 2 gᵀW =
+    ‖Lᵀ W + L⁻¹ g‖² − const."""
+    import scipy.optimize
+
+    from abfcert.learn.mpc import condensed, weights
+
+    qm, rm, pm = weights(mpc.instance, mpc.cfg)
+    h, f = condensed(mpc.lin, qm, rm, pm, mpc.cfg.horizon)
+    chol = np.linalg.cholesky(h)
+    g = f @ (x - mpc.lin.x_ref - mpc.lin.z_ss * kappa)
+    shift = np.tile(mpc.lin.u_ss, mpc.cfg.horizon) * kappa
+    lo = np.tile(mpc.instance.action_low, mpc.cfg.horizon) - shift
+    hi = np.tile(mpc.instance.action_high, mpc.cfg.horizon) - shift
+    sol = scipy.optimize.lsq_linear(
+        chol.T, -np.linalg.solve(chol, g), bounds=(lo, hi), method="bvls", tol=1e-14
+    )
+    u = sol.x[:2] + mpc.lin.u_ss * kappa
+    return np.clip(u, mpc.instance.action_low, mpc.instance.action_high)  # type: ignore[no-any-return]
+
+
+@pytest.mark.parametrize(
+    ("backend", "atol"), [("osqp", 1e-9), ("cvxpy", 5e-3)], ids=["condensed", "cvxpy"]
+)
+@pytest.mark.parametrize("instance", [KINEMATIC, DYNAMIC], ids=["kinematic", "dynamic"])
+def test_mpc_solves_the_qp_with_active_bounds(instance, backend, atol) -> None:  # type: ignore[no-untyped-def]
+    """Both backends against an exact active-set solution of the same QP, at states where the
+    actuator bounds bind (the condensed one is polished to the exact active set; cvxpy's
+    answer is OSQP's unpolished 1e-6-tolerance one)."""
+    from abfcert.learn.mpc import MPC, MPCConfig
+
+    mpc = MPC(instance, MPCConfig(backend=backend))
+    rng = np.random.default_rng(7)
+    lo = np.array([*instance.lo, 9.0, -0.5, -0.3])[: instance.n_states]
+    hi = np.array([*instance.hi, 11.0, 0.5, 0.3])[: instance.n_states]
+    if instance.n_states == 3:
+        lo[2], hi[2] = 25.0, 35.0
+    active = 0
+    for _ in range(25):
+        x, kappa = rng.uniform(lo, hi), float(rng.uniform(-0.02, 0.02))
+        want = _box_qp_reference(mpc, x, kappa)
+        active += bool(np.any(np.isclose(np.abs(want), instance.action_high)))
+        np.testing.assert_allclose(mpc.first_input(x, kappa), want, rtol=0, atol=atol)
+    assert active >= 5 and mpc.failures == 0
 
 
 def test_mpc_saturates_and_follows_the_arc() -> None:
