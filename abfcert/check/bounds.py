@@ -218,6 +218,22 @@ def leaf_bounds(
     return LeafBounds(*out)
 
 
+def gradient_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+    """∇B bounds over each leaf, exactly as :func:`leaf_bounds` computes them (the same
+    fixed row batches), without bounding f — the sampled mode estimates f from transitions,
+    and its controller may be one nothing can bound (external)."""
+    if lo.shape[0] == 0:
+        g = np.empty((0, lo.shape[1]))
+        return g, g
+
+    def rows(a: F64, b: F64) -> tuple[F64, F64]:
+        _, _, g_lo, g_hi = p.barrier.value_and_gradient_bounds(a, b, tight=tight)
+        return g_lo, g_hi
+
+    g_lo, g_hi = map_fixed_batches(rows, [lo, hi])
+    return g_lo, g_hi
+
+
 def value_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
     """Barrier value bounds over each leaf, by a cascade of sound methods, each intersected
     with the previous: IBP everywhere (exact for square activations, and the reference for

@@ -22,6 +22,7 @@ def claim_sentence(
     cross_checked: bool | None,
     dt: float | None = None,
     precision: str | None = None,
+    external: str | None = None,
 ) -> tuple[str, str, list[str], list[str]]:
     """(text, symbols, assumptions, estimated) — nothing in a report may claim more."""
     w_text = "".join(f" and every {n} ∈ [{a:g}, {b:g}]" for n, a, b in disturbances)
@@ -47,6 +48,10 @@ def claim_sentence(
         "enclosed a priori)",
         "float64": ", the controller network evaluated exactly",
     }.get(precision or "", "")
+    if external is not None:
+        exec_text = (
+            f", the external controller {external} acting as the driver's transitions record"
+        )
     text = (
         f"For every x in the {certified:,} certified boundary cells with B(x) = 0"
         f"{w_text}{h_text}, {cond_sym} with τ = {tau:g}; this {verb} for the {loop_text}"
@@ -62,6 +67,11 @@ def claim_sentence(
         )
     elif hidden and not hidden_proved:
         assumptions.append("the hidden states stay in H (not proved)")
+    if external is not None:
+        assumptions.append(
+            f"the external controller {external} acts as the driver that answered the queries "
+            "ran it (abfcert never evaluated it)"
+        )
     if cross_checked is None:
         assumptions.append("the candidate's own equations model the vehicle (not cross-checked)")
     estimated = ["ε_area (surface-area share of the leaks)"]

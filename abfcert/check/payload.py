@@ -276,6 +276,7 @@ def claim(o: Outcome, hidden_proved: bool | None, certified: int, cross: cm.Cros
         cross_checked=cross.passed if cross.performed else None,
         dt=cand.loop.dt,
         precision=getattr(cand.controller, "precision", None),
+        external=cand.controller.name if cand.controller.kind == "external" else None,
     )
     return cm.Claim(
         text=text,

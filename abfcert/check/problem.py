@@ -35,6 +35,7 @@ from abfcert.interval.taylor import TaylorModel, value_and_gradient_bounds, valu
 from abfcert.schema.candidate import (
     AnalyticController,
     Candidate,
+    ExternalController,
     InputMap,
     Layer,
     MLPController,
@@ -233,6 +234,27 @@ def _params(values: dict[str, float]) -> dict[sympy.Symbol, sympy.Rational]:
 
 
 @dataclass(frozen=True)
+class ExternalPolicy:
+    """A controller the checker cannot see: any attempt to evaluate or bound it is refused
+    (only the sampled mode, which reads the driver's transitions, accepts it)."""
+
+    name: str
+
+    def _refuse(self) -> InputError:
+        return InputError(
+            f"the controller {self.name!r} is external: abfcert cannot evaluate or bound it "
+            "(only the sampled mode, from a driver's transitions, can check this candidate)",
+            field="candidate.controller",
+        )
+
+    def bounds(self, var_lo: F64, var_hi: F64, *, tight: bool = True) -> tuple[F64, F64]:
+        raise self._refuse()
+
+    def points(self, var: F64) -> F64:
+        raise self._refuse()
+
+
+@dataclass(frozen=True)
 class Problem:
     """Everything a worker needs to check cells, built once from the candidate."""
 
@@ -251,7 +273,7 @@ class Problem:
     f: Program  # inputs: states + controls + disturbances
     f_dims: tuple[int, ...]  # output index of f for each domain dim
     f_hidden: tuple[int, ...]
-    policy: MLPPolicy | AnalyticPolicy
+    policy: MLPPolicy | AnalyticPolicy | ExternalPolicy
     barrier: BarrierModel
     domain_lo: F64
     domain_hi: F64
@@ -326,10 +348,14 @@ def _plant(c: Candidate) -> Program:
     )
 
 
-def _policy(c: Candidate, variables: tuple[str, ...]) -> MLPPolicy | AnalyticPolicy:
+def _policy(
+    c: Candidate, variables: tuple[str, ...]
+) -> MLPPolicy | AnalyticPolicy | ExternalPolicy:
     index = {v: i for i, v in enumerate(variables)}
     controls = [u.name for u in c.system.controls]
     ctrl = c.controller
+    if isinstance(ctrl, ExternalController):
+        return ExternalPolicy(ctrl.name)
     if isinstance(ctrl, MLPController):
         net = _network(ctrl.layers)
         try:

@@ -21,11 +21,12 @@ from abfcert.check.decisions import decode_decisions
 from abfcert.check.grid import Grid
 from abfcert.check.pool import Engine, Progress, run_cells, run_hidden
 from abfcert.check.preconditions import check_preconditions
-from abfcert.check.problem import Problem, compile_candidate
+from abfcert.check.problem import ExternalPolicy, Problem, compile_candidate
 from abfcert.check.sections import boundary_status
 from abfcert.check.separation import check_box
 from abfcert.check.settings import Settings
 from abfcert.check.status import INSIDE, OUTSIDE, UNDECIDED, VIOLATION
+from abfcert.errors import InputError
 from abfcert.interval.allocator import keep_freed_memory
 from abfcert.interval.quiet import quietly
 from abfcert.interval.rounding import F64
@@ -86,6 +87,12 @@ def check_candidate(
     st.start("preconditions")
     cand = load_candidate(candidate_bytes)
     p = compile_candidate(cand)
+    if isinstance(p.policy, ExternalPolicy):
+        raise InputError(
+            f"the controller {p.policy.name!r} is external: the interval mode cannot bound it "
+            "(check this candidate in the sampled mode, with a driver's transitions)",
+            field="candidate.controller",
+        )
     grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
     pre = check_preconditions(p)
     st.done("preconditions")

@@ -26,7 +26,7 @@ import numpy as np
 
 from abfcert.attest import write_atomic
 from abfcert.check import payload
-from abfcert.check.bounds import leaf_bounds
+from abfcert.check.bounds import gradient_bounds
 from abfcert.check.cells import ChunkResult
 from abfcert.check.classify import classify
 from abfcert.check.enclosure import enclosure_failures
@@ -297,14 +297,14 @@ def check_sampled(
     n_v = _vertices(p).shape[0]
     est = _estimate_f(inp, lo, hi, f_hat, start, n_v)
 
-    lb = leaf_bounds(p, lo, hi, tight=s.tight)
-    lie = dot_lower(lb.g_lo, lb.g_hi, est.f_lo, est.f_hi)
+    g_lo, g_hi = gradient_bounds(p, lo, hi, tight=s.tight)
+    lie = dot_lower(g_lo, g_hi, est.f_lo, est.f_hi)
     ok = est.have & np.isfinite(lie) & (lie > s.tau)
     status[cells] = np.where(ok, CERTIFIED, UNDECIDED)
 
     # the per-cell arrays in the interval mode's layout (no refinement: one leaf per cell)
     zero, pair = proven_zeros(p, lo, hi)
-    area = level_set_area(lb.g_lo, lb.g_hi, lo, hi, p.domain_hi - p.domain_lo)
+    area = level_set_area(g_lo, g_hi, lo, hi, p.domain_hi - p.domain_lo)
     index = np.arange(grid.n_cells, dtype=np.int64)
     enc_failed, enc_worst, enc_proven, enc_leaves = enclosure_failures(p, grid, s, index, status)
     result_cells = ChunkResult(
@@ -316,7 +316,7 @@ def check_sampled(
         b_lo=b_lo[cells],
         b_hi=b_hi[cells],
         lie_lo=np.where(np.isfinite(lie), lie, np.nan),
-        orient=orientation(lb.g_lo, lb.g_hi, grid.widths()),
+        orient=orientation(g_lo, g_hi, grid.widths()),
         area_total=area,
         area_leak=np.where(ok, 0.0, area),
         leaves=np.ones(cells.size, dtype=np.int64),

@@ -228,7 +228,7 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     "--mode",
     type=click.Choice(["interval", "sampled"]),
     default=None,
-    help="interval (sound) or sampled (the paper's estimate)",
+    help="interval (sound) or sampled (the paper's estimate) [default: the candidate's mode.kind]",
 )
 @click.option(
     "--tau",
@@ -293,6 +293,13 @@ def check(
     )
     out_path = _check_outputs(candidate, output, transitions, key, report_path, emit_queries)
     data = read_bytes(candidate, what="candidate")
+    if mode is None:  # the mode the candidate declares (an external controller: sampled)
+        from abfcert.schema import load_candidate
+
+        mode = load_candidate(data).mode.kind
+        engines.validate(
+            scheduler=scheduler, dask_local=dask_local, workers=workers, sampled=mode == "sampled"
+        )
     settings = build_settings(
         depth=depth,
         max_leaves_per_cell=max_leaves_per_cell,
@@ -492,17 +499,50 @@ def report(
         sys.exit(1)
 
 
+def _external_driver(candidate: Path) -> tuple[object, str | None]:
+    """The actions of the candidate's controller when it is external and abfcert can run it
+    (``mpc``); ``(None, None)`` for a controller the equations driver evaluates itself."""
+    from abfcert.schema import load_candidate, read_bytes
+
+    cand = load_candidate(read_bytes(str(candidate), what="candidate"))
+    if cand.controller.kind != "external":
+        return None, None
+    if cand.controller.name != "mpc":
+        raise InputError(
+            f"the external controller {cand.controller.name!r} has no abfcert driver (known: "
+            "mpc): answer the queries with the driver that runs it (schemas/transitions)",
+            field="candidate.controller",
+        )
+    import importlib
+
+    try:  # by name, as the learn extra's commands are: nothing on the checker side imports it
+        mpc_control = importlib.import_module("abfcert.learn.mpc_driver").mpc_control
+    except ImportError:
+        raise InputError(
+            "driving the external mpc controller needs the learn extra (pip install 'abfcert[learn]')",
+            field="candidate.controller",
+        ) from None
+    return mpc_control(cand)  # type: ignore[no-any-return]
+
+
 @cli.command(epilog=EXIT_HELP)
 @click.argument("queries", type=click.Path(dir_okay=False))
 @click.option("--candidate", type=click.Path(dir_okay=False), required=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
 @click.option("--substeps", type=click.IntRange(1, 10_000), default=10, show_default=True)
 def drive(queries: str, candidate: str, output: str, substeps: int) -> None:
-    """Answer sampled-mode QUERIES by simulating the candidate's equations (built-in driver)."""
+    """Answer sampled-mode QUERIES by simulating the candidate's equations (built-in driver).
+
+    A candidate whose controller is the external ``mpc`` is driven by abfcert's MPC (the learn
+    extra), rebuilt from the configuration the candidate records."""
     from abfcert.drivers.equations import answer_file
 
     output_path(output, what="transitions", option="--output", inputs=[queries, candidate])
-    n = answer_file(Path(candidate), Path(queries), Path(output), substeps=substeps)
+    control, source = _external_driver(Path(candidate))
+    n = answer_file(
+        Path(candidate), Path(queries), Path(output), substeps=substeps, control=control,
+        source=source,
+    )  # fmt: skip
     out.print(f"wrote {n:,} transitions to {output}")
 
 

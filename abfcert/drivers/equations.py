@@ -9,6 +9,7 @@ environments act), integrated by RK4 with ``substeps`` sub-steps. The answers ar
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -21,10 +22,29 @@ from abfcert.schema import load_candidate, parse_json, sha256_hex, validate
 from abfcert.schema.transitions import QuerySet, TransitionSet
 from abfcert.systems.simulate import rk4_step
 
+Control = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
 
 @quietly
-def answer(candidate_bytes: bytes, queries_bytes: bytes, *, substeps: int = 10) -> TransitionSet:
+def answer(
+    candidate_bytes: bytes,
+    queries_bytes: bytes,
+    *,
+    substeps: int = 10,
+    control: Control | None = None,
+    source: str | None = None,
+) -> TransitionSet:
+    """``control(x, w)`` (rows of full states and of disturbance values → controls) replaces
+    the candidate's own controller: the driver of a controller the candidate declares external
+    (``source`` then names it in the transitions)."""
     cand = load_candidate(candidate_bytes)
+    if cand.controller.kind == "external" and control is None:
+        raise InputError(
+            f"the candidate's controller {cand.controller.name!r} is external: the equations "
+            "driver cannot run it (answer with the driver that runs it, e.g. abfcert drive on "
+            "an mpc candidate with the learn extra installed)",
+            field="candidate.controller",
+        )
     qs = validate(QuerySet, parse_json(queries_bytes, what="queries"), what="queries")
     if qs.candidate_sha256 != sha256_hex(candidate_bytes):
         raise InputError(
@@ -52,7 +72,8 @@ def answer(candidate_bytes: bytes, queries_bytes: bytes, *, substeps: int = 10) 
         i for i in range(len(p.variables)) if i >= len(p.states) and i not in p.disturbance_columns
     ]
     var[:, sig_cols] = 0.5 * p.var_lo[sig_cols] + 0.5 * p.var_hi[sig_cols]
-    u = np.clip(p.policy.points(var), p.control_lo, p.control_hi)
+    raw = p.policy.points(var) if control is None else control(x, w)
+    u = np.clip(raw, p.control_lo, p.control_hi)
 
     def f(xx: np.ndarray, uu: np.ndarray, ww: np.ndarray) -> np.ndarray:
         args = [xx[:, i] for i in range(xx.shape[1])] + [uu[:, j] for j in range(uu.shape[1])]
@@ -65,7 +86,8 @@ def answer(candidate_bytes: bytes, queries_bytes: bytes, *, substeps: int = 10) 
         y = rk4_step(f, y, u, w, h)
     return TransitionSet(
         system=qs.system,
-        source=f"abfcert driver (equations, RK4 × {substeps}, control held over dt)",
+        source=f"abfcert driver (equations, RK4 × {substeps}, control held over dt)"
+        + (f"; controller: {source}" if source else ""),
         states=list(qs.states),
         dt=qs.dt,
         state=x.tolist(),
@@ -77,13 +99,24 @@ def answer(candidate_bytes: bytes, queries_bytes: bytes, *, substeps: int = 10) 
     )
 
 
-def answer_file(candidate: Path, queries: Path, out: Path, *, substeps: int = 10) -> int:
+def answer_file(
+    candidate: Path,
+    queries: Path,
+    out: Path,
+    *,
+    substeps: int = 10,
+    control: Control | None = None,
+    source: str | None = None,
+) -> int:
+    """Answer ``queries`` into ``out`` (``control``: the actions of an external controller)."""
     from abfcert.schema import read_bytes
 
     ts = answer(
         read_bytes(candidate, what="candidate"),
         read_bytes(queries, what="queries"),
         substeps=substeps,
+        control=control,
+        source=source,
     )
     write_atomic(out, json.dumps(ts.model_dump(mode="json")).encode())
     return len(ts.state)

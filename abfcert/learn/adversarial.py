@@ -306,8 +306,6 @@ class _Builder:
                 "full_states": self.recorded,
                 "full_states_limit": self.cfg.full_states_limit,
             }
-            if self.cfg.sampled_constants:
-                extra["sampled_constants"] = dict(self.cfg.sampled_constants)
             near_h = hb.near[:, list(inst.hidden_columns)]
             info = {
                 "hidden_box": {"lo": lo.tolist(), "hi": hi.tolist()},
@@ -316,6 +314,8 @@ class _Builder:
                 if near_h.shape[0]
                 else None,
             }
+        if self.cfg.sampled_constants and (inst.hidden or self.block.get("kind") == "external"):
+            extra["sampled_constants"] = dict(self.cfg.sampled_constants)
         cand = cbuild.build(
             inst,
             self.block,
@@ -450,7 +450,15 @@ def run_barrier(
         },
     }
     builder = _Builder(cfg, instance, block, holdout, recorded, name, prov, trajectories)
-    loop_mode = cfg.loop_check if instance.hidden else "interval"
+    # the rounds' quick check: the sampled mode when hidden states or an external controller
+    # leave nothing to bound (a black-box source has both)
+    external = block.get("kind") == "external"
+    loop_mode = cfg.loop_check if instance.hidden or external else "interval"
+    if external and (loop_mode != "sampled" or source is None):
+        raise InputError(
+            "an external controller is estimated in the sampled mode only: its rounds need "
+            "loop_check = sampled and a transition source that runs it"
+        )
     best = min(history, key=_rank) if history else None
     best_unc = min((e["uncertified"] for e in history), default=None)
     stale = 0

@@ -83,6 +83,10 @@ def build(
     mode: dict[str, Any] = {"kind": "interval"}
     if sampled_constants is not None:
         mode["sampled"] = dict(sampled_constants)
+    if controller.get("kind") == "external":  # nothing to bound: estimated from transitions
+        if sampled_constants is None:
+            raise ValueError("an external controller needs the sampled mode's constants")
+        mode["kind"] = "sampled"
     if precision is not None:
         controller = {**controller, "precision": precision}
     loop = {"kind": "continuous"} if hold_dt is None else {"kind": "zero_order_hold", "dt": hold_dt}

@@ -137,6 +137,21 @@ def _barrier_stage(
     if hold is not None or precision is not None:
         _deployable(block, precision)
         cfg = replace(cfg, hold_dt=hold, precision=precision)
+    source = None
+    if block.get("kind") == "external":  # nothing to bound: the sampled mode throughout
+        from abfcert.learn import presets
+        from abfcert.learn.external import ControllerSource
+
+        if system == "dynamic5":
+            raise InputError(
+                "an external controller needs a barrier over observed states (kinematic, dynamic)"
+            )
+        constants = cfg.sampled_constants or presets.KINEMATIC_SAMPLED
+        cfg = replace(cfg, loop_check="sampled", sampled_constants=constants)
+        source = ControllerSource(cfg, pre.instance, block)
+    label = {"analytic": "stanley", "external": str(block.get("name"))}.get(
+        str(block.get("kind")), "sac"
+    )
     run = RunFolder(run_dir or Path("runs") / f"{system}-{seed}")
     t = time.perf_counter()
     res = run_barrier(
@@ -147,7 +162,8 @@ def _barrier_stage(
         resume=resume,
         final_check=final,
         command=_command(),
-        name=f"{system}-{'stanley' if block.get('kind') == 'analytic' else 'sac'}-barrier",
+        name=f"{system}-{label}-barrier",
+        source=source,
     )
     out.write_bytes(res.data)
     total = time.perf_counter() - t
@@ -406,6 +422,31 @@ def train_stanley_cmd(
     out = output_path(output, what="policy", option="--output")
     save_policy(out, stanley_block(inst, g), {"gains": asdict(g)}, _command())
     say(f"policy: {out} (Stanley, k = {k}, k_soft = {k_soft}, k_v = {k_v})")
+
+
+@train.command("mpc")
+@click.option("--system", type=click.Choice(["kinematic", "dynamic"]), required=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True)
+@click.option("--horizon", type=click.IntRange(1, 200), default=20, show_default=True)
+@click.option(
+    "--dt", type=click.FloatRange(min=0.0, min_open=True, max=1.0), default=0.05, show_default=True
+)
+def train_mpc_cmd(system: str, output: str, horizon: int, dt: float) -> None:
+    """Write the linear MPC (an external controller block: the checker cannot bound it) as a
+    policy file, for ``abfcert train barrier --policy`` (the sampled mode's estimate)."""
+    from dataclasses import replace as dc_replace
+
+    from abfcert.cli.paths import output_path
+    from abfcert.learn.instance import INSTANCES
+    from abfcert.learn.mpc import MPCConfig, config_parameters, mpc_block
+    from abfcert.learn.policy import save_policy
+    from abfcert.learn.progress import say
+
+    inst = INSTANCES[_system(system)]
+    cfg = dc_replace(MPCConfig(), horizon=horizon, dt=dt)
+    out = output_path(output, what="policy", option="--output")
+    save_policy(out, mpc_block(inst, cfg), {"mpc": config_parameters(cfg)}, _command())
+    say(f"policy: {out} (linear MPC, horizon {horizon} × {dt:g} s; external: sampled mode only)")
 
 
 @train.command("barrier")

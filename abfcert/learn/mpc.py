@@ -41,11 +41,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 
-from abfcert.learn.instance import Instance
+from abfcert.learn.instance import CONTROLS, Instance
 from abfcert.systems.simulate import rhs
 
 SOLVER = "OSQP"  # both backends; warm-started between steps
@@ -64,6 +65,79 @@ class MPCConfig:
     use_kappa: bool = True
     eps: float = 1e-6  # OSQP's absolute and relative tolerances
     backend: str = "osqp"  # "osqp": the condensed QP; "cvxpy": the DPP problem as written
+
+
+PARAMETER_NAMES = (
+    "horizon",
+    "dt",
+    "q_1",
+    "q_2",
+    "q_3",
+    "q_4",
+    "q_5",
+    "r_1",
+    "r_2",
+    "use_kappa",
+    "eps",
+)
+
+
+def config_parameters(cfg: MPCConfig) -> dict[str, float]:
+    """The configuration as the external controller block's numeric ``parameters`` (a
+    candidate records them; :func:`config_from_parameters` rebuilds the same controller)."""
+    q = [*cfg.q, *[0.0] * 5][:5]
+    return {
+        "horizon": float(cfg.horizon),
+        "dt": cfg.dt,
+        **{f"q_{i + 1}": float(v) for i, v in enumerate(q)},
+        "r_1": cfg.r[0],
+        "r_2": cfg.r[1],
+        "use_kappa": 1.0 if cfg.use_kappa else 0.0,
+        "eps": cfg.eps,
+    }
+
+
+def config_from_parameters(p: dict[str, float]) -> MPCConfig:
+    missing = [k for k in PARAMETER_NAMES if k not in p]
+    extra = sorted(set(p) - set(PARAMETER_NAMES))
+    if missing or extra:
+        raise ValueError(f"MPC parameters: missing {missing}, unknown {extra}")
+    horizon = p["horizon"]
+    if horizon != int(horizon) or not 1 <= horizon <= 200:
+        raise ValueError(f"MPC horizon must be an integer in [1, 200], got {horizon:g}")
+    if not (p["dt"] > 0 and p["eps"] > 0 and p["r_1"] > 0 and p["r_2"] > 0):
+        raise ValueError("MPC dt, eps and the input weights r_1, r_2 must be > 0")
+    if min(p[f"q_{i}"] for i in range(1, 6)) < 0 or p["use_kappa"] not in (0.0, 1.0):
+        raise ValueError("MPC state weights must be ≥ 0 and use_kappa 0 or 1")
+    return MPCConfig(
+        horizon=int(horizon),
+        dt=p["dt"],
+        q=tuple(p[f"q_{i}"] for i in range(1, 6)),
+        r=(p["r_1"], p["r_2"]),
+        use_kappa=p["use_kappa"] == 1.0,
+        eps=p["eps"],
+    )
+
+
+def mpc_block(instance: Instance, cfg: MPCConfig) -> dict[str, Any]:
+    """The MPC as a candidate's external controller block: what it reads and its configuration
+    (the checker evaluates nothing of it; a driver rebuilds it from these numbers)."""
+    n = instance.n_states
+    q = ", ".join(f"{v:g}" for v in cfg.q[:n])
+    return {
+        "kind": "external",
+        "name": "mpc",
+        "description": (
+            f"linear MPC, the model ZOH-linearised at the reference (d_e = θ_e = 0, v = "
+            f"{instance.target_speed:g} m/s), horizon {cfg.horizon} × {cfg.dt:g} s, Q = diag({q}), "
+            f"R = diag({cfg.r[0]:g}, {cfg.r[1]:g}), Riccati terminal cost, actuator bounds as "
+            f"constraints, {'reads κ' if cfg.use_kappa else 'κ = 0'}; the condensed QP solved by "
+            f"OSQP (polished) at every control step (abfcert.learn.mpc)"
+        ),
+        "reads": [*instance.states, "kappa"] if cfg.use_kappa else list(instance.states),
+        "controls": list(CONTROLS),
+        "parameters": config_parameters(cfg),
+    }
 
 
 @dataclass(frozen=True)
@@ -196,7 +270,7 @@ class MPC:
         self._osqp.setup(
             P=sp.csc_matrix(np.triu(2 * h)), q=np.zeros(nw), A=sp.identity(nw, format="csc"),
             l=self._lo.copy(), u=self._hi.copy(), eps_abs=cfg.eps, eps_rel=cfg.eps,
-            polish=True, warm_starting=True, verbose=False,
+            polishing=True, warm_starting=True, verbose=False,
         )  # fmt: skip
 
     def _build_cvxpy(self) -> None:

@@ -13,7 +13,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from abfcert.learn.instance import CONTROLS, KINEMATIC, Instance
 from abfcert.learn.progress import bar, say
 from abfcert.learn.rollouts import rollout
 from abfcert.learn.tracks import random_tracks
+
+if TYPE_CHECKING:
+    from abfcert.learn.mpc import MPC
 
 POLICY_FORMAT = "abfcert/learn/policy/v1"
 SPEED_CAP_SHARE = 0.95  # of the speed-cap planes where a must point back into the domain
@@ -46,8 +49,13 @@ class PolicyConfig:
     init_high: tuple[float, ...] = (1.5, 0.3, 35.0)
 
 
-def controller(block: dict[str, Any], instance: Instance = KINEMATIC) -> Controller | AnalyticLaw:
-    """The policy of a controller block: an MLP, or an analytic law (e.g. Stanley)."""
+def controller(
+    block: dict[str, Any], instance: Instance = KINEMATIC
+) -> Controller | AnalyticLaw | MPC:
+    """The policy of a controller block: an MLP, an analytic law (e.g. Stanley), or an
+    external controller this package can run (``mpc``, rebuilt from its parameters)."""
+    if block.get("kind") == "external":
+        return external_controller(block, instance)
     if block.get("kind") == "analytic":
         return AnalyticLaw.from_block(
             block, instance.action_low, instance.action_high, CONTROLS, instance.variables
@@ -55,6 +63,22 @@ def controller(block: dict[str, Any], instance: Instance = KINEMATIC) -> Control
     return Controller.from_block(
         block, instance.action_low, instance.action_high, CONTROLS, instance.variables
     )
+
+
+def external_controller(block: dict[str, Any], instance: Instance) -> MPC:
+    """The external controllers abfcert can run itself: ``mpc`` (:mod:`abfcert.learn.mpc`)."""
+    from abfcert.learn.mpc import MPC, config_from_parameters
+
+    if block.get("name") != "mpc":
+        raise InputError(
+            f"the external controller {block.get('name')!r} is not one abfcert can run (known: mpc)",
+            field="controller.name",
+        )
+    try:
+        cfg = config_from_parameters(dict(block.get("parameters", {})))
+    except ValueError as exc:
+        raise InputError(str(exc), field="controller.parameters") from None
+    return MPC(instance, cfg)
 
 
 def evaluate(
@@ -220,22 +244,34 @@ def save_policy(path: Path, block: dict[str, Any], log: dict[str, Any], command:
 
 
 def load_policy(path: Path) -> dict[str, Any]:
-    """The controller block of a policy file (ours, or a candidate's controller): an MLP, or
-    an analytic law with one law per control (e.g. ``abfcert.learn.stanley.stanley_block``)."""
+    """The controller block of a policy file (ours, or a candidate's controller): an MLP, an
+    analytic law with one law per control (e.g. ``abfcert.learn.stanley.stanley_block``), or
+    an external controller abfcert can run (``abfcert.learn.mpc.mpc_block``)."""
     from abfcert.schema import parse_json, read_bytes
-    from abfcert.schema.candidate import AnalyticController, MLPController
+    from abfcert.schema.candidate import AnalyticController, ExternalController, MLPController
 
     doc = parse_json(read_bytes(path, what="policy"), what="policy")
     block = doc.get("controller", doc) if isinstance(doc, dict) else doc
-    analytic = isinstance(block, dict) and block.get("kind") == "analytic"
+    kind = block.get("kind") if isinstance(block, dict) else None
+    analytic = kind == "analytic"
+    model = {"analytic": AnalyticController, "external": ExternalController}.get(
+        str(kind), MLPController
+    )
     try:
-        (AnalyticController if analytic else MLPController).model_validate(block)
+        model.model_validate(block)
     except Exception as exc:
-        kind = "analytic" if analytic else "MLP"
         raise InputError(
-            f"{path}: not an {kind} controller block ({' '.join(str(exc).split())[:300]})"
+            f"{path}: not an {kind if kind in ('analytic', 'external') else 'MLP'} controller "
+            f"block ({' '.join(str(exc).split())[:300]})"
         ) from None
-    if analytic:
+    if kind == "external":
+        if block.get("controls") != list(CONTROLS):
+            raise InputError(f"{path}: controller controls must be {list(CONTROLS)}")
+        if block.get("name") != "mpc":
+            raise InputError(
+                f"{path}: the external controller {block.get('name')!r} is not one abfcert can run (known: mpc)"
+            )
+    elif analytic:
         if sorted(block["laws"]) != sorted(CONTROLS):
             raise InputError(f"{path}: the analytic controller needs laws for {list(CONTROLS)}")
     elif block.get("controls") != list(CONTROLS):

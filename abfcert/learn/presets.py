@@ -31,6 +31,21 @@ DYNAMIC_SAMPLED = (
 )
 
 
+# The sampled mode's constants for the kinematic row (a controller seen only through its
+# transitions: the external MPC). Over the domain (v ≤ 36 m/s, |θ_e| ≤ 1, |κ| ≤ 0.02,
+# |d_e| ≤ 3) with the control held over a transition: |θ̇_e| ≤ 36 tan(0.5)/2.9 + 0.02·36/0.94
+# ≤ 7.55 rad/s, so L ≥ ‖ẍ‖ ≥ |d̈_e| = |a sin θ_e + v cos θ_e θ̇_e| ≤ 3 + 36·7.55 ≤ 275: hence
+# L = 280, and Δt = 0.5 ms keeps the bloat LΔt at 0.14; K bounds the second derivatives of
+# f at fixed controls: |∂²ḋ_e/∂θ_e²| = |v sin θ_e| ≤ 30.3, the others ≤ 1 (hence 31). The
+# closed loop's own curvature (the MPC law is piecewise affine, not C²) is not in K: one more
+# reason the result is an estimate.
+KINEMATIC_SAMPLED = (
+    ("dt", 0.0005),
+    ("jacobian_step", 0.001),
+    ("accel_bound", 280.0),
+    ("second_order_bound", 31.0),
+)
+
 # The sampled mode's constants for TORCS (paper §V-a), with how each is obtained:
 # Δt = 20 ms, the simulator's control period (the robot is called every 10 physics steps);
 # δ, the Jacobian step: 2 cm / 0.02 rad (a fifth of a d_e cell, 1.5 θ_e cells); recorded

@@ -213,7 +213,29 @@ class AnalyticController(Strict):
     parameters: dict[Name, FiniteFloat] = Field(default_factory=dict, max_length=64)
 
 
-Controller = Annotated[MLPController | AnalyticController, Field(discriminator="kind")]
+class ExternalController(Strict):
+    """A controller the checker cannot see (an online optimiser such as MPC, a closed stack):
+    its name, what it reads and its configuration are recorded, nothing is evaluated. Only the
+    sampled mode can use it — the driver's transitions carry the closed loop — and the
+    certificate names it as an assumption."""
+
+    kind: Literal["external"]
+    name: str = Field(min_length=1, max_length=100)
+    description: str = Field(default="", max_length=5000)
+    reads: list[Name] = Field(
+        min_length=1,
+        max_length=Limits.MAX_DIMS * 4,
+        description="the states, disturbances and signals it reads (recorded, not used)",
+    )
+    controls: list[Name] = Field(min_length=1, max_length=Limits.MAX_DIMS)
+    parameters: dict[Name, FiniteFloat] = Field(
+        default_factory=dict, max_length=64, description="its configuration (recorded)"
+    )
+
+
+Controller = Annotated[
+    MLPController | AnalyticController | ExternalController, Field(discriminator="kind")
+]
 
 
 class Barrier(Strict):
@@ -454,6 +476,19 @@ class Candidate(Strict):
                     )
             if sorted(ctrl.controls) != sorted(controls):
                 raise ValueError(f"controller.controls must be the system's controls {controls}")
+        elif isinstance(ctrl, ExternalController):
+            for i, r in enumerate(ctrl.reads):
+                if r not in known:
+                    raise ValueError(
+                        f"controller.reads[{i}] {r!r} is not a state, disturbance or declared signal"
+                    )
+            if sorted(ctrl.controls) != sorted(controls):
+                raise ValueError(f"controller.controls must be the system's controls {controls}")
+            if self.mode.kind != "sampled":
+                raise ValueError(
+                    "an external controller can only be estimated in the sampled mode (the "
+                    "checker cannot bound what it cannot evaluate): set mode.kind to sampled"
+                )
         else:
             if sorted(ctrl.laws) != sorted(controls):
                 raise ValueError(f"controller.laws needs one law per control {controls}")
@@ -473,6 +508,7 @@ __all__ = [
     "Condition",
     "Controller",
     "Domain",
+    "ExternalController",
     "Grid",
     "InputMap",
     "Layer",

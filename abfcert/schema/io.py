@@ -113,7 +113,7 @@ def validate(model: type[M], obj: Any, *, what: str) -> M:
         errs = exc.errors(include_url=False)
         # discriminated unions report the branch tag in the path: drop it
         e = errs[0]
-        loc = tuple(p for p in e["loc"] if p not in ("mlp", "analytic"))
+        loc = tuple(p for p in e["loc"] if p not in ("mlp", "analytic", "external"))
         msg = e["msg"].removeprefix("Value error, ")
         more = f" (and {len(errs) - 1} more)" if len(errs) > 1 else ""
         raise InputError(f"{msg}{more}", field=f"{what}.{_path(loc)}" if loc else what) from None
