@@ -13,6 +13,11 @@ Figs. 4 and 5a). Simulation, never proof.
 * Tracking: one run on a fixed path (straight, arcs at half and full curvature both ways)
   from a fixed offset; mean and max ``|d_e|``, ``|θ_e|``, ``|v − v*|``.
 * Solve times: the wall time of each control call divided by its rows (per state).
+* Drawing data in the file (bounded, for ``abfcert report --evaluation``): the first
+  ``samples_per_mode`` trajectories of each curvature mode projected on the barrier's
+  dimensions, each cut where its rollout ended and downsampled to at most
+  :attr:`Limits.MAX_EVALUATION_POINTS` points; the tracking run downsampled to at most
+  :attr:`Limits.MAX_TRACE_POINTS` points; the reference state (on the path, target speed).
 """
 
 from __future__ import annotations
@@ -31,14 +36,17 @@ from abfcert.learn.instance import INSTANCES, KAPPA, Instance
 from abfcert.learn.rollouts import Rollouts, rollout
 from abfcert.learn.tracks import Tracks, random_tracks
 from abfcert.schema.candidate import Candidate, MLPController
+from abfcert.schema.common import Limits
 from abfcert.schema.evaluation import (
     ControllerResult,
     Evaluation,
     EvaluationPath,
     Rate,
+    SampleTrajectory,
     Scenario,
     SolveTimes,
     Tracking,
+    TrackingTrace,
 )
 from abfcert.systems.simulate import rhs, rk4_step
 
@@ -319,6 +327,55 @@ def tracking(inst: Instance, r: Rollouts) -> Tracking:
     )
 
 
+def thinned(n: int, limit: int) -> np.ndarray:
+    """At most ``limit`` indices of ``range(n)``, evenly spaced, always the first and last."""
+    if n <= limit:
+        return np.arange(n)
+    return np.unique(np.round(np.linspace(0, n - 1, limit)).astype(int))
+
+
+def samples(
+    inst: Instance, r: Rollouts, escaped: np.ndarray, mode: str, k: int
+) -> list[SampleTrajectory]:
+    """The first ``k`` trajectories over the barrier's dims, cut where each rollout ended (the
+    ending state kept) and downsampled (see the module doc)."""
+    out = []
+    for j in range(min(k, r.states.shape[1])):
+        last = min(int(r.alive[:, j].sum()), r.states.shape[0] - 1)
+        seg = inst.observe(r.states[: last + 1, j])
+        idx = thinned(seg.shape[0], Limits.MAX_EVALUATION_POINTS)
+        out.append(
+            SampleTrajectory(
+                kappa=mode,
+                points=seg[idx].tolist(),
+                escaped=bool(escaped[j]),
+                steps=last,
+            )
+        )
+    return out
+
+
+def trace(inst: Instance, r: Rollouts) -> TrackingTrace:
+    """The tracking run (row 0) up to where it ended, downsampled."""
+    last = min(int(r.alive[:, 0].sum()), r.states.shape[0] - 1)
+    x = r.states[: last + 1, 0]
+    idx = thinned(x.shape[0], Limits.MAX_TRACE_POINTS)
+    x = x[idx]
+    return TrackingTrace(
+        t=(idx * inst.dt).tolist(),
+        d_e=x[:, inst.d_column].tolist(),
+        theta_e=x[:, inst.states.index("theta_e")].tolist(),
+        dv=(x[:, inst.speed_column] - inst.target_speed).tolist(),
+    )
+
+
+def reference_state(inst: Instance) -> list[float]:
+    """On the path (zero errors) at the target speed: where figures slice the barrier."""
+    ref = np.zeros(inst.n_states)
+    ref[inst.speed_column] = inst.target_speed
+    return ref.tolist()
+
+
 def times(seconds: list[float], failures: int) -> SolveTimes:
     a = np.array(seconds) if seconds else np.zeros(1)
     return SolveTimes(
@@ -352,6 +409,7 @@ def evaluate(
     within: str = "barrier",
     show: bool = True,
     keep: int = 20,
+    samples_per_mode: int = Limits.MAX_EVALUATION_SAMPLES // len(SCENARIOS),
 ) -> tuple[Evaluation, Run]:
     """Every controller under both curvature modes from the same initial states."""
     from abfcert.learn.policy import versions
@@ -369,7 +427,7 @@ def evaluate(
     for name in controllers:
         policy, desc, solver = baseline(name, c, inst)
         timed = Timed(policy)
-        scen = []
+        scen, drawn = [], []
         for mode in SCENARIOS:
             calls = steps if mode == "random" else 2 * steps  # the adversary tries both ends
             with bar(f"{name}, {mode} κ", calls, enabled=show) as b:
@@ -389,6 +447,7 @@ def evaluate(
                     left_domain=wilson(int(left.sum()), n),
                 )
             )
+            drawn += samples(inst, r, esc, mode, samples_per_mode)
             if mode == "worst":
                 run.trajectories[name] = r.states[:, :keep]
                 run.alive[name] = r.alive[:, :keep]
@@ -406,6 +465,8 @@ def evaluate(
                 scenarios=scen,
                 tracking=tracking(inst, tr_run),
                 solve_times=times(timed.seconds, fails),
+                samples=drawn,
+                trace=trace(inst, tr_run),
             )
         )
     ev = Evaluation(
@@ -430,5 +491,6 @@ def evaluate(
         controllers=results,
         wall_seconds=round(time.monotonic() - t_start, 3),
         versions=versions(),
+        reference=reference_state(inst),
     )
     return ev, run

@@ -33,6 +33,9 @@ class Limits:
     MAX_TRANSITIONS = 5_000_000
     MAX_BOXES = 256
     MAX_EQUATION_CHARS = 4000
+    MAX_EVALUATION_SAMPLES = 16  # sample trajectories per controller in an evaluation file
+    MAX_EVALUATION_POINTS = 200  # points per sample trajectory
+    MAX_TRACE_POINTS = 1000  # points of an evaluation's tracking trace
 
 
 class Strict(BaseModel):
