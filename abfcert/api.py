@@ -103,14 +103,22 @@ def write_report(
     *,
     trusted_keys: list[object] | None = None,
     monitor: object | None = None,
+    evaluation: object | None = None,
 ) -> ReportInfo:
     """Render the HTML safety report of a signed certificate (atomically); ``monitor`` (a
-    :class:`abfcert.report.MonitorView`) adds the monitor section."""
+    :class:`abfcert.report.MonitorView`) adds the monitor section, ``evaluation`` (a
+    :class:`abfcert.report.EvaluationView`, e.g. from :func:`abfcert.report.read_evaluation`)
+    the controller comparison."""
     from abfcert.report import report_from_envelope
 
     return report_from_envelope(
-        envelope, candidate, path, trusted_keys=trusted_keys, monitor=monitor
-    )  # type: ignore[arg-type]
+        envelope,
+        candidate,
+        path,
+        trusted_keys=trusted_keys,  # type: ignore[arg-type]
+        monitor=monitor,  # type: ignore[arg-type]
+        evaluation=evaluation,  # type: ignore[arg-type]
+    )
 
 
 @dataclass(frozen=True)

@@ -460,19 +460,33 @@ def keygen(directory: str | None, name: str, force: bool) -> None:
 @click.option(
     "--monitor", type=click.Path(dir_okay=False), help="add the monitor section (its monitor file)"
 )
+@click.option(
+    "--evaluation",
+    type=click.Path(dir_okay=False),
+    help="add the controller comparison from `abfcert evaluate`'s JSON (simulation, not proof; "
+    "it must be of the certified candidate)",
+)
 def report(
-    certificate: str, candidate: str | None, pubkey: str | None, output: str, monitor: str | None
+    certificate: str,
+    candidate: str | None,
+    pubkey: str | None,
+    output: str,
+    monitor: str | None,
+    evaluation: str | None,
 ) -> None:
     """Render the self-contained HTML safety report of a certificate.
 
     A certificate whose signing key is not known (no --pubkey for it) is still rendered, with
     the banner saying first that nothing in it is authenticated; the exit code is then 1, as
-    `show` and `verify` fail it."""
+    `show` and `verify` fail it. An evaluation file of another candidate than the certified
+    one is refused (exit 2, no report written)."""
     from abfcert import attest
     from abfcert.api import write_report
     from abfcert.schema import read_bytes
 
-    path = output_path(output, what="report", option="--output", inputs=[certificate, candidate])
+    path = output_path(
+        output, what="report", option="--output", inputs=[certificate, candidate, evaluation]
+    )
     env = read_bytes(certificate, what="certificate")
     cand = read_bytes(candidate, what="candidate") if candidate else None
     keys: list[object] | None = [attest.load_public_key(pubkey)] if pubkey else None
@@ -481,8 +495,13 @@ def report(
         from abfcert.monitor.view import monitor_view
 
         view = monitor_view(read_bytes(monitor, what="monitor"), env, keys)  # type: ignore[arg-type]
+    ev_view = None
+    if evaluation:
+        from abfcert.report.evaluation import read_evaluation
+
+        ev_view = read_evaluation(evaluation)
     with err.status("rendering the report (figures)"):
-        info = write_report(env, cand, path, trusted_keys=keys, monitor=view)
+        info = write_report(env, cand, path, trusted_keys=keys, monitor=view, evaluation=ev_view)
     out.print(f"report: {output}")
     if not info.signature_verified:
         out.print(

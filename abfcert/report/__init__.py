@@ -8,6 +8,7 @@ wall imports no learner, torch or gymnasium.
 
 from __future__ import annotations
 
+from abfcert.report.evaluation import EvaluationView, evaluation_view, read_evaluation
 from abfcert.report.files import open_envelope, regenerate, report_from_envelope, report_from_files
 from abfcert.report.monitor import MonitorView
 from abfcert.report.render import MAX_REPORT_BYTES, ReportInfo, render_html, render_report
@@ -15,10 +16,13 @@ from abfcert.report.signature import SignatureInfo
 
 __all__ = [
     "MAX_REPORT_BYTES",
+    "EvaluationView",
     "MonitorView",
     "ReportInfo",
     "SignatureInfo",
+    "evaluation_view",
     "open_envelope",
+    "read_evaluation",
     "regenerate",
     "render_html",
     "render_report",

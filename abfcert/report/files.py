@@ -27,6 +27,7 @@ from abfcert.attest import Check, parse_envelope, verify
 from abfcert.attest.canonical import parse_json
 from abfcert.errors import InputError, VerificationError
 from abfcert.interval.quiet import quietly
+from abfcert.report.evaluation import EvaluationView
 from abfcert.report.monitor import MonitorView
 from abfcert.report.render import ReportInfo, parse_statement, render_report
 from abfcert.report.signature import SignatureInfo
@@ -86,6 +87,7 @@ def report_from_envelope(
     allow_unknown_key: bool = True,
     trajectories: Sequence[Trajectory] = (),
     monitor: MonitorView | None = None,
+    evaluation: EvaluationView | None = None,
 ) -> ReportInfo:
     """Open ``envelope``, check ``candidate`` against it, and write the report to ``path``.
 
@@ -103,6 +105,7 @@ def report_from_envelope(
         candidate_sha256=recorded if cand is not None else None,
         trajectories=trajectories,
         monitor=monitor,
+        evaluation=evaluation,
     )
 
 

@@ -18,6 +18,14 @@ import jinja2
 from abfcert.attest import write_atomic
 from abfcert.errors import InputError
 from abfcert.report import fmt, view
+from abfcert.report.evaluation import (
+    SIMULATION_NOTICE,
+    EvaluationView,
+    check_evaluation_matches,
+    escape_figure,
+    tracking_figure,
+    trajectories_figure,
+)
 from abfcert.report.figures import barrier_figures, lie_figure
 from abfcert.report.headline import headline
 from abfcert.report.monitor import MonitorView, monitor_figure
@@ -91,11 +99,14 @@ def build_context(
     candidate_sha256: str | None = None,
     trajectories: Sequence[Trajectory] = (),
     monitor: MonitorView | None = None,
+    evaluation: EvaluationView | None = None,
 ) -> dict[str, Any]:
     """Everything the template shows, and the figure list (for :class:`ReportInfo`)."""
     head = headline(pred)
     if candidate is not None:
         check_candidate_matches(pred, candidate, candidate_sha256)
+    if evaluation is not None:
+        check_evaluation_matches(pred, evaluation)
     words = view.Words(head.sampled)
     sc = build_scene(pred, candidate)
     trajs = [*(candidate.samples.trajectories if candidate else []), *trajectories]
@@ -104,6 +115,13 @@ def build_context(
     lie = lie_figure(pred)
     traj_fig = trajectory_figure(sc, pts, names) if pts else None
     mon_fig = monitor_figure(sc, monitor) if monitor is not None else None
+    ev_figs: dict[str, Figure | None] = {"escapes": None, "trajectories": None, "tracking": None}
+    if evaluation is not None:
+        ev_figs = {
+            "escapes": escape_figure(evaluation),
+            "trajectories": trajectories_figure(sc, evaluation),
+            "tracking": tracking_figure(evaluation),
+        }
     return {
         "pred": pred,
         "head": head,
@@ -134,6 +152,11 @@ def build_context(
         "trajectories_skipped": skipped,
         "monitor": monitor,
         "monitor_figure": mon_fig,
+        "evaluation": evaluation,
+        "evaluation_figures": ev_figs,
+        "evaluation_rows": evaluation.rows() if evaluation is not None else [],
+        "evaluation_settings": evaluation.setting_rows() if evaluation is not None else (),
+        "simulation_notice": SIMULATION_NOTICE,
         "notes": list(sc.notes),
     }
 
@@ -144,6 +167,7 @@ def _figure_keys(ctx: dict[str, Any]) -> tuple[str, ...]:
         ctx["lie_figure"],
         ctx["trajectory_figure"],
         ctx["monitor_figure"],
+        *ctx["evaluation_figures"].values(),
     ]
     return tuple(f.key for f in figs if f is not None)
 
@@ -159,6 +183,8 @@ def _sections(ctx: dict[str, Any]) -> tuple[str, ...]:
         out.append("trajectories")
     if ctx["monitor_figure"] is not None:
         out.append("monitor")
+    if ctx["evaluation"] is not None:
+        out.append("evaluation")
     out.append("provenance")
     return tuple(out)
 
@@ -181,13 +207,15 @@ def render_report(
     candidate_sha256: str | None = None,
     trajectories: Sequence[Trajectory] = (),
     monitor: MonitorView | None = None,
+    evaluation: EvaluationView | None = None,
 ) -> ReportInfo:
     """Write the HTML safety report for ``statement`` (an in-toto Statement dict) atomically.
 
     ``candidate`` (the certified candidate; refused unless its name, domain and grid match,
     and its ``candidate_sha256`` when given) adds B's surface, contours, the unsafe and initial
     sets and the candidate's trajectories; ``trajectories`` adds more (e.g. from an evaluation
-    file); ``monitor`` adds the monitor section. ``signature`` is what the caller established
+    file); ``monitor`` adds the monitor section; ``evaluation`` (refused unless it records the
+    certificate's candidate sha256) adds the controller comparison. ``signature`` is what the caller established
     about the envelope (``None``: the statement was not read from a signed file).
     """
     html, ctx = render_html(
@@ -197,6 +225,7 @@ def render_report(
         candidate_sha256=candidate_sha256,
         trajectories=trajectories,
         monitor=monitor,
+        evaluation=evaluation,
     )
     data = html.encode("utf-8")
     if len(data) > MAX_REPORT_BYTES:

@@ -46,7 +46,8 @@ class TrajectoryRow:
     negative_b: int | None  # points with B < 0 (None without the candidate)
 
 
-def _style(name: str, others: dict[str, tuple[str, str, str]]) -> tuple[str, str, str]:
+def controller_style(name: str, others: dict[str, tuple[str, str, str]]) -> tuple[str, str, str]:
+    """Colour, marker and line style of a controller (fixed for the known names)."""
     key = name.strip().lower()
     if key in KNOWN:
         return KNOWN[key]
@@ -126,7 +127,7 @@ def trajectory_figure(sc: Scene, pts: list[np.ndarray], names: list[str]) -> Fig
                         rasterized=True,
                     )
         for p, name in list(zip(pts, names, strict=True))[:MAX_DRAWN]:
-            colour, marker, ls = _style(name, others)
+            colour, marker, ls = controller_style(name, others)
             q = _thin(p)
             label = None if name in seen else (name if len(name) <= 28 else name[:27] + "…")
             seen.add(name)
@@ -176,4 +177,4 @@ def trajectory_figure(sc: Scene, pts: list[np.ndarray], names: list[str]) -> Fig
     )
 
 
-__all__ = ["TrajectoryRow", "rows", "trajectory_figure", "usable"]
+__all__ = ["TrajectoryRow", "controller_style", "rows", "trajectory_figure", "usable"]
