@@ -21,15 +21,41 @@ SHIPPED = [
 ]
 
 
+# Sampled certificates whose transitions are too large to ship (146,352 of them, 20 MB): the
+# documented driver regenerates them bit for bit (``check --emit-queries`` then ``drive``
+# with these substeps), and the recheck compares their digest with the certificate's.
+REGENERATED = {"baselines/kinematic-mpc/sampled.cert.json": 2}
+
+
+def _regenerate(cand: Path, substeps: int, tmp: Path) -> Path:
+    from click.testing import CliRunner
+
+    from abfcert.cli.main import cli
+
+    q, t = tmp / "queries.json", tmp / "transitions.json"
+    runner = CliRunner()
+    res = runner.invoke(cli, ["check", str(cand), "--mode", "sampled", "--emit-queries", str(q)])
+    assert res.exit_code == 0, res.output
+    args = ["drive", str(q), "--candidate", str(cand), "--substeps", str(substeps), "-o", str(t)]
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    return t
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("cert", "cand"), SHIPPED, ids=[str(c.relative_to(REPO / "certificates")) for c, _ in SHIPPED]
 )
-def test_shipped_certificate_rechecks(cert: Path, cand: Path) -> None:
+def test_shipped_certificate_rechecks(cert: Path, cand: Path, tmp_path: Path) -> None:
     pred = json.loads(parse_envelope(cert.read_bytes()).payload_bytes())["predicate"]
     transitions = None
     if pred["settings"]["mode"] != "interval":  # estimated from the transitions shipped beside it
         transitions = cert.with_name(cert.name.removesuffix(".cert.json") + ".transitions.json")
+        key = str(cert.relative_to(REPO / "certificates"))
+        if key in REGENERATED:
+            assert not transitions.is_file(), f"{key}: shipped and regenerated both"
+            pytest.importorskip("cvxpy", reason="the mpc driver needs the learn extra")
+            transitions = _regenerate(cand, REGENERATED[key], tmp_path)
         assert transitions.is_file(), f"{cert.name}: no {transitions.name} to recheck it from"
     rep = verify(cert, candidate=cand, recheck=True, transitions=transitions, workers=2)
     failed = [f"{f.name}: {f.detail}" for f in rep.findings if not f.passed]

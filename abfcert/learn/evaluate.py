@@ -72,8 +72,10 @@ def wilson(count: int, n: int, z: float = Z95) -> Rate:
 def instance_of(c: Candidate) -> Instance:
     """The learner's instance for a candidate of a built-in model, with the candidate's own
     parameters, curvature interval and actuator bounds."""
-    by_model = {inst.model_name: inst for inst in INSTANCES.values()}
-    base = by_model.get(c.system.model)
+    # one model may have several instances (the dynamic bicycle: over (d_e, θ_e) and over all
+    # five states): the candidate's barrier dimensions pick one
+    same = [i for i in INSTANCES.values() if i.model_name == c.system.model]
+    base = next((i for i in same if list(i.dims) == list(c.domain.dims)), same[0] if same else None)
     if base is None or tuple(c.system.states) != base.states:
         raise InputError(
             f"evaluate simulates the built-in kinematic and dynamic bicycles; this candidate's "

@@ -346,6 +346,8 @@ class MPC:
         x = np.atleast_2d(x)
         k = np.zeros(x.shape[0]) if kappa is None else np.asarray(kappa, dtype=np.float64)
         k = np.broadcast_to(k.reshape(-1), (x.shape[0],))
+        if x.shape[0] == 0:
+            return np.empty((0, self.lin.u_ss.size))
         return np.stack([self.first_input(x[i], k[i]) for i in range(x.shape[0])])
 
 

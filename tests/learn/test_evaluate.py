@@ -148,3 +148,17 @@ def test_evaluate_hostile_candidates(tmp_path: Path, which: str) -> None:
     assert len(res.output.strip().splitlines()) == 1
     assert "Traceback" not in res.output
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("shipped", "name"),
+    [("kinematic/candidate.json", "kinematic"), ("dynamic/candidate.json", "dynamic")],
+)
+def test_the_instance_follows_the_barrier_dimensions(shipped: str, name: str) -> None:
+    """The dynamic bicycle has two instances (the observed-error barrier and the full-state
+    one of dynamic5): the candidate's barrier dimensions choose, not the model name alone."""
+    from abfcert.learn.evaluate import instance_of
+    from abfcert.schema import load_candidate
+
+    path = Path(__file__).resolve().parents[2] / "certificates" / shipped
+    assert instance_of(load_candidate(path.read_bytes())).name == name

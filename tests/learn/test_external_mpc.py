@@ -34,6 +34,7 @@ def test_the_block_rebuilds_the_same_controller() -> None:
     x = np.array([[0.5, 0.1, 10.5, 0.2, -0.05], [-2.0, 0.6, 9.0, -0.5, 0.2]])
     k = np.array([0.01, -0.02])
     np.testing.assert_array_equal(pol(x, k), MPC(DYNAMIC, cfg)(x, k))
+    assert pol(x[:0], k[:0]).shape == (0, 2)  # a round may add no state
 
 
 @pytest.mark.parametrize(
