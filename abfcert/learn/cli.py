@@ -341,13 +341,12 @@ def train_policy_cmd(
         return
     if steps is not None:
         raise InputError("--steps is SAC's; PPO counts --updates")
-    if sysname != "kinematic":
-        raise InputError(
-            "--algo ppo supports --system kinematic only (the dynamic row is not measured)"
-        )
+    if sysname not in ("kinematic", "dynamic"):
+        raise InputError("--algo ppo supports --system kinematic and dynamic")
     _ppo_stage(
-        Path(output), seed, toy, guided, updates, guide_after, refresh_every, p_cells, run_dir
-    )
+        Path(output), seed, toy, guided, updates, guide_after, refresh_every, p_cells, run_dir,
+        sysname,
+    )  # fmt: skip
 
 
 def _ppo_stage(
@@ -360,18 +359,22 @@ def _ppo_stage(
     refresh_every: int,
     p_cells: float,
     run_dir: str | None,
+    system: str = "kinematic",
 ) -> None:
     from abfcert.learn import presets
     from abfcert.learn.policy import save_policy
     from abfcert.learn.ppo import PPOConfig, train_ppo
     from abfcert.learn.progress import say
 
+    pre = presets.full(seed, 1, system)  # the system's instance and its policy's start box
     cfg = PPOConfig(
         seed=seed,
         guided=guided,
         guide_after=guide_after,
         refresh_every=refresh_every,
         p_cells=p_cells,
+        init_low=pre.policy.init_low,
+        init_high=pre.policy.init_high,
     )
     if toy:  # toy sizes: a few short updates, a small evaluation set
         cfg = replace(
@@ -386,8 +389,8 @@ def _ppo_stage(
         )
     if updates is not None:
         cfg = replace(cfg, updates=updates)
-    g = presets.ppo_guidance(seed, 1, run_dir or f"runs/ppo-{seed}")
-    block, log = train_ppo(cfg, presets.KINEMATIC, g if guided else None)
+    g = presets.ppo_guidance(seed, 1, run_dir or f"runs/ppo-{system}-{seed}", system)
+    block, log = train_ppo(cfg, pre.instance, g if guided else None)
     save_policy(out, block, log, _command())
     m = log["final_metrics"]
     say(

@@ -254,12 +254,19 @@ def guide(
         show_progress=False,
         name=f"{instance.name}-ppo-barrier",
     )
-    cert = abfcert.check(
-        res.data,
-        settings=build_settings(
-            depth=depth, near_boundary_only=depth == 0, workers=g.barrier.workers
-        ),
-    )
+    if instance.hidden and g.barrier.sampled_constants:
+        # the row's own mode: the interval check over the hidden box H proves almost nothing
+        # there, so its "uncertified" would be the whole boundary and guide nowhere
+        from abfcert.learn.quickcheck import sampled_check
+
+        cert = sampled_check(res.data, g.barrier.workers)
+    else:
+        cert = abfcert.check(
+            res.data,
+            settings=build_settings(
+                depth=depth, near_boundary_only=depth == 0, workers=g.barrier.workers
+            ),
+        )
     cells = boundary_cells(cert.result, instance.obs_columns, radius)
     p = cert.predicate
     summary = {

@@ -211,12 +211,21 @@ def _dynamic_toy(seed: int, workers: int) -> Preset:
 PPO_GUIDE_GRID = (30, 30, 8)
 
 
-def ppo_guidance(seed: int = 0, workers: int = 1, run_dir: str = "runs/ppo") -> Any:
-    """The reduced barrier pipeline guided PPO runs (kinematic)."""
+# The dynamic row's guidance: its toy preset (sampled-mode rounds, the nearest-neighbour
+# synthesis) over a 30 × 30 grid of (d_e, θ_e) (900 cells; the full row has 22,500).
+PPO_GUIDE_GRID_DYNAMIC = (30, 30)
+
+
+def ppo_guidance(
+    seed: int = 0, workers: int = 1, run_dir: str = "runs/ppo", system: str = "kinematic"
+) -> Any:
+    """The reduced barrier pipeline guided PPO runs (kinematic or dynamic)."""
     from pathlib import Path
 
     from abfcert.learn.ppo import Guidance
 
+    if system == "dynamic":
+        return Guidance(_dynamic_toy(seed, workers).barrier, PPO_GUIDE_GRID_DYNAMIC, Path(run_dir))
     return Guidance(toy(seed, workers).barrier, PPO_GUIDE_GRID, Path(run_dir))
 
 

@@ -84,13 +84,15 @@ def test_evaluation_return_is_the_envs(model: object) -> None:
 
 
 @pytest.mark.slow
-def test_guided_ppo_end_to_end_from_the_cli(tmp_path: Path) -> None:
+@pytest.mark.parametrize("system", ["kinematic", "dynamic"])
+def test_guided_ppo_end_to_end_from_the_cli(tmp_path: Path, system: str) -> None:
+    """The dynamic row's guidance takes its cells from the sampled estimate (its own mode)."""
     from click.testing import CliRunner
 
     from abfcert.cli.main import cli
 
     out = tmp_path / "policy.json"
-    args = ["train", "policy", "--system", "kinematic", "--algo", "ppo", "--guided", "--toy"]
+    args = ["train", "policy", "--system", system, "--algo", "ppo", "--guided", "--toy"]
     args += ["--guide-after", "1", "--refresh-every", "5", "--p-cells", "1", "-o", str(out)]
     args += ["--run-dir", str(tmp_path / "runs")]
     r = CliRunner().invoke(cli, args)
@@ -103,6 +105,7 @@ def test_guided_ppo_end_to_end_from_the_cli(tmp_path: Path) -> None:
     assert log["starts"]["uncertified"] + log["starts"]["certified_near"] > 0
     assert [p["update"] for p in log["curve"]] == [0, 2, 4]
     assert "--algo ppo --guided" in doc["command"]
+    assert len(doc["controller"]["inputs"]) == (3 if system == "kinematic" else 6)
 
 
 def test_guided_flag_needs_ppo(tmp_path: Path) -> None:
