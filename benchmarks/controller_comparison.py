@@ -43,20 +43,18 @@ BL = "certificates/baselines"
 OWN: dict[tuple[str, str], list[tuple[str, str]]] = {
     ("kinematic", "neural"): [("certificates/kinematic/candidate.json",
                                "certificates/kinematic/certificate.json")],
-    ("kinematic", "stanley"): [(f"{BL}/kinematic-stanley.candidate.json",
-                                f"{BL}/kinematic-stanley.cert.json")],
-    ("kinematic", "mpc"): [(f"{BL}/kinematic-mpc.candidate.json",
-                            f"{BL}/kinematic-mpc.cert.json")],
+    ("kinematic", "stanley"): [(f"{BL}/kinematic-stanley/candidate.json",
+                                f"{BL}/kinematic-stanley/certificate.json")],
+    ("kinematic", "mpc"): [(f"{BL}/kinematic-mpc/candidate.json",
+                            f"{BL}/kinematic-mpc/sampled.cert.json")],
     ("dynamic", "neural"): [("certificates/dynamic/candidate.json",
                              "certificates/dynamic/interval.cert.json"),
                             ("certificates/dynamic/candidate.json",
                              "certificates/dynamic/sampled.cert.json")],
-    ("dynamic", "stanley"): [(f"{BL}/dynamic-stanley.candidate.json",
-                              f"{BL}/dynamic-stanley.interval.cert.json"),
-                             (f"{BL}/dynamic-stanley.candidate.json",
-                              f"{BL}/dynamic-stanley.sampled.cert.json")],
-    ("dynamic", "mpc"): [(f"{BL}/dynamic-mpc.candidate.json",
-                          f"{BL}/dynamic-mpc.cert.json")],
+    ("dynamic", "stanley"): [(f"{BL}/dynamic-stanley/candidate.json",
+                              f"{BL}/dynamic-stanley/sampled.cert.json")],
+    ("dynamic", "mpc"): [(f"{BL}/dynamic-mpc/candidate.json",
+                          f"{BL}/dynamic-mpc/sampled.cert.json")],
 }  # fmt: skip
 
 
@@ -96,7 +94,9 @@ def _own(system: str, controller: str, n: int, seconds: float, seed: int) -> lis
     for cand_rel, cert_rel in OWN.get((system, controller), []):
         cand, cert = ROOT / cand_rel, ROOT / cert_rel
         if not (cand.is_file() and cert.is_file()):
-            continue
+            raise SystemExit(
+                f"missing {cand_rel} or {cert_rel} (see certificates/baselines/README.md)"
+            )
         data = cand.read_bytes()
         c = load_candidate(data)
         name = "mpc" if c.controller.kind == "external" else "neural"
@@ -179,7 +179,7 @@ def main() -> None:
             runs[f"{system}:{names}"] = {"wall_seconds": round(time.monotonic() - t, 1)}
             if len(groups) == 1:  # the whole comparison in one file: abfcert report --evaluation
                 ev_path = OUT.with_name(f"evaluation_{system}.json")
-                ev_path.write_text(json.dumps(doc, indent=1) + "\n")
+                ev_path.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
             for c in doc["controllers"]:
                 row = _row(system, c)
                 row["own_barrier"] = _own(system, c["name"], args.n, args.seconds, args.seed)

@@ -64,9 +64,11 @@ def wilson(count: int, n: int, z: float = Z95) -> Rate:
     den = 1.0 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return Rate(
-        count=count, n=n, share=p, ci_low=max(0.0, mid - half), ci_high=min(1.0, mid + half)
-    )
+    # at p̂ = 0 (or 1) the bound is exactly 0 (or 1): mid − half there is 0 up to rounding,
+    # which would print as 2e-17 %
+    lo = 0.0 if count == 0 else max(0.0, mid - half)
+    hi = 1.0 if count == n else min(1.0, mid + half)
+    return Rate(count=count, n=n, share=p, ci_low=lo, ci_high=hi)
 
 
 def instance_of(c: Candidate) -> Instance:

@@ -29,6 +29,8 @@ def test_wilson_known_values() -> None:
     assert (r.ci_low, r.ci_high) == pytest.approx((0.23659, 0.76341), abs=1e-5)
     r = wilson(0, 10)  # upper end z²/(n + z²)
     assert r.ci_low == 0.0 and r.ci_high == pytest.approx(3.8414588 / 13.8414588, abs=1e-7)
+    for n in (7, 1000, 12345):  # exactly 0 and 1 at the ends (the formula rounds to ±2e-19)
+        assert wilson(0, n).ci_low == 0.0 and wilson(n, n).ci_high == 1.0
 
 
 def _speed_barrier_candidate() -> dict:  # type: ignore[type-arg]
