@@ -17,7 +17,12 @@ Runs go one at a time in this process, seeds interleaved between the arms, the J
 after each run (an interrupted benchmark keeps what finished). Writes
 ``benchmarks/results/ppo_guidance.json`` and ``benchmarks/results/ppo_guidance.png``.
 
-    python benchmarks/ppo_guidance.py [--seeds 5] [--updates 80] [--n-steps 512] [--guide-after 25] [--refresh-every 25]
+    python benchmarks/ppo_guidance.py [--seeds 5] [--updates 300] [--n-steps 512] [--guide-after 150] [--refresh-every 50]
+
+The defaults are the paper's budget before the first barrier (K = 150 updates), the shipped
+``ppo_guidance.json`` (10 seeds per arm: these defaults, then ``--append --first-seed 5``);
+``ppo_guidance_k25.json`` is the earlier small-budget run (``--updates 80 --guide-after 25
+--refresh-every 25``, 10 seeds).
 """
 
 from __future__ import annotations
@@ -239,10 +244,10 @@ def main() -> None:
         help="with --append: add seeds first-seed … first-seed + seeds − 1 to the JSON's runs",
     )
     ap.add_argument("--append", action="store_true", help="keep the JSON's finished runs")
-    ap.add_argument("--updates", type=int, default=80)
+    ap.add_argument("--updates", type=int, default=300)
     ap.add_argument("--n-steps", type=int, default=512)
-    ap.add_argument("--guide-after", type=int, default=25)
-    ap.add_argument("--refresh-every", type=int, default=25)
+    ap.add_argument("--guide-after", type=int, default=150)
+    ap.add_argument("--refresh-every", type=int, default=50)
     ap.add_argument("--p-cells", type=float, default=0.3)
     ap.add_argument("--eval-every", type=int, default=5)
     ap.add_argument(
