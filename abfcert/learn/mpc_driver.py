@@ -10,6 +10,7 @@ import numpy as np
 from abfcert.drivers.equations import Control
 from abfcert.learn.evaluate import instance_of
 from abfcert.learn.instance import KAPPA
+from abfcert.learn.mpc import MPC  # noqa: F401  (its solver stack is the learn extra: import now)
 from abfcert.learn.policy import external_controller
 from abfcert.schema.candidate import Candidate
 

@@ -141,3 +141,23 @@ def test_the_pipeline_runs_on_an_mpc_in_the_sampled_mode(tmp_path: Path) -> None
     pred = json.loads(base64.b64decode(json.loads(cert.read_text())["payload"]))["predicate"]
     assert pred["settings"]["mode"] == "sampled" and pred["verdict"]["evidence"] == "estimated"
     assert pred["epsilon"]["verdict_value"] == c["claims"]["epsilon"]
+
+
+def test_drive_without_the_solver_stack_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Without the learn extra's solver stack (scipy here) ``abfcert drive`` on an mpc
+    candidate says which extra it needs (exit 2), never an internal error."""
+    import sys
+
+    cand = _kinematic_mpc_candidate(tmp_path)
+    q = tmp_path / "q.json"
+    assert CliRunner().invoke(cli, ["check", str(cand), "--emit-queries", str(q)]).exit_code == 0
+    monkeypatch.setitem(sys.modules, "scipy", None)  # `import scipy` raises ImportError
+    monkeypatch.delitem(sys.modules, "abfcert.learn.mpc", raising=False)
+    monkeypatch.delitem(sys.modules, "abfcert.learn.mpc_driver", raising=False)
+    r = CliRunner().invoke(
+        cli, ["drive", str(q), "--candidate", str(cand), "-o", str(tmp_path / "t.json")]
+    )
+    assert r.exit_code == 2, r.output
+    assert "needs the learn extra" in r.output and not (tmp_path / "t.json").exists()
