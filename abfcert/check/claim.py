@@ -73,7 +73,13 @@ def claim_sentence(
             "ran it (abfcert never evaluated it)"
         )
     if cross_checked is None:
-        assumptions.append("the candidate's own equations model the vehicle (not cross-checked)")
+        # the sampled mode never reads the equations: its f comes from the transitions
+        assumptions.append(
+            "the driver's transitions are the vehicle's own (the estimate reads f from them, "
+            "never from the candidate's equations, which are not cross-checked)"
+            if sampled
+            else "the candidate's own equations model the vehicle (not cross-checked)"
+        )
     estimated = ["ε_area (surface-area share of the leaks)"]
     if sampled:
         estimated.insert(0, "every Lie-derivative bound (finite differences of transitions)")

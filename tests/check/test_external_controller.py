@@ -148,3 +148,18 @@ def test_gradient_bounds_are_leaf_bounds_gradients() -> None:
     g_lo, g_hi = gradient_bounds(p, lo, hi)
     lb = leaf_bounds(p, lo, hi)
     assert g_lo.tobytes() == lb.g_lo.tobytes() and g_hi.tobytes() == lb.g_hi.tobytes()
+
+
+@pytest.mark.parametrize("sampled", [False, True])
+def test_the_unchecked_model_assumption_names_what_the_mode_reads(sampled: bool) -> None:
+    """A model that was not cross-checked: the interval mode rests on its equations, the
+    sampled mode on the transitions (it never reads the equations) — the claim says which."""
+    from abfcert.check.claim import claim_sentence
+
+    _, _, assumptions, _ = claim_sentence(
+        disturbances=[], hidden=[], hidden_proved=None, tau=1e-9, loop="continuous",
+        condition="boundary", gamma=None, sampled=sampled, certified=1, cross_checked=None,
+    )  # fmt: skip
+    text = " ".join(assumptions)
+    assert ("transitions are the vehicle's own" in text) == sampled
+    assert ("equations model the vehicle" in text) != sampled
