@@ -13,11 +13,12 @@ Figs. 4 and 5a). Simulation, never proof.
 * Tracking: one run on a fixed path (straight, arcs at half and full curvature both ways)
   from a fixed offset; mean and max ``|d_e|``, ``|θ_e|``, ``|v − v*|``.
 * Solve times: the wall time of each control call divided by its rows (per state).
-* Drawing data in the file (bounded, for ``abfcert report --evaluation``): the first
-  ``samples_per_mode`` trajectories of each curvature mode projected on the barrier's
-  dimensions, each cut where its rollout ended and downsampled to at most
-  :attr:`Limits.MAX_EVALUATION_POINTS` points; the tracking run downsampled to at most
-  :attr:`Limits.MAX_TRACE_POINTS` points; the reference state (on the path, target speed).
+* Drawing data in the file (bounded, for ``abfcert report --evaluation``):
+  ``samples_per_mode`` trajectories of each curvature mode (the escaped ones first, up to
+  half, then the first of the others) projected on the barrier's dimensions, each cut where
+  its rollout ended and downsampled to at most :attr:`Limits.MAX_EVALUATION_POINTS` points;
+  the tracking run downsampled to at most :attr:`Limits.MAX_TRACE_POINTS` points; the
+  reference state (on the path, target speed).
 """
 
 from __future__ import annotations
@@ -341,10 +342,14 @@ def thinned(n: int, limit: int) -> np.ndarray:
 def samples(
     inst: Instance, r: Rollouts, escaped: np.ndarray, mode: str, k: int
 ) -> list[SampleTrajectory]:
-    """The first ``k`` trajectories over the barrier's dims, cut where each rollout ended (the
-    ending state kept) and downsampled (see the module doc)."""
+    """``k`` trajectories over the barrier's dims, cut where each rollout ended (the ending
+    state kept) and downsampled (see the module doc): the escaped ones first, up to half of
+    ``k`` (the figure should show what the escape bars count), then the first of the others."""
+    n = r.states.shape[1]
+    esc = np.flatnonzero(escaped[:n])[: k // 2]
+    rest = np.setdiff1d(np.arange(n), esc)[: k - esc.size]
     out = []
-    for j in range(min(k, r.states.shape[1])):
+    for j in np.sort(np.concatenate([esc, rest])).tolist():
         last = min(int(r.alive[:, j].sum()), r.states.shape[0] - 1)
         seg = inst.observe(r.states[: last + 1, j])
         idx = thinned(seg.shape[0], Limits.MAX_EVALUATION_POINTS)

@@ -164,3 +164,25 @@ def test_the_instance_follows_the_barrier_dimensions(shipped: str, name: str) ->
 
     path = Path(__file__).resolve().parents[2] / "certificates" / shipped
     assert instance_of(load_candidate(path.read_bytes())).name == name
+
+
+def test_drawn_samples_show_the_escapes_first() -> None:
+    """The report's trajectory panels should show what the escape bars count: escaped runs
+    first (up to half of the samples), then the first of the others, in run order."""
+    from abfcert.learn.evaluate import samples
+    from abfcert.learn.instance import KINEMATIC
+    from abfcert.learn.rollouts import Rollouts
+
+    t, n = 5, 12
+    r = Rollouts(
+        states=np.random.default_rng(0).normal(size=(t + 1, n, 3)),
+        actions=np.zeros((t, n, 2)),
+        kappa=np.zeros((t, n)),
+        alive=np.ones((t + 1, n), dtype=bool),
+    )
+    escaped = np.zeros(n, dtype=bool)
+    escaped[[3, 7, 9, 10, 11]] = True
+    got = samples(KINEMATIC, r, escaped, "worst", 6)
+    assert [s.escaped for s in got].count(True) == 3  # half of 6
+    assert [s.points[0] for s in got] == [r.states[0, j].tolist() for j in (0, 1, 2, 3, 7, 9)]
+    assert all(not s.escaped for s in samples(KINEMATIC, r, np.zeros(n, dtype=bool), "worst", 4))
