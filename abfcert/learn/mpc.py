@@ -39,7 +39,11 @@ to an exact active-set solution of the same QP.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -324,7 +328,8 @@ class MPC:
             self.solve_seconds.append(time.perf_counter() - t0)
             return w[: self.lin.u_ss.size]
         self._osqp.update(q=2 * (self._f @ e0), l=self._lo - shift, u=self._hi - shift)
-        res = self._osqp.solve(raise_error=False)
+        with _c_stdout_silenced():
+            res = self._osqp.solve(raise_error=False)
         self.solve_seconds.append(time.perf_counter() - t0)
         if res.info.status not in ("solved", "solved inaccurate") or res.x is None:
             return None
@@ -349,6 +354,23 @@ class MPC:
         if x.shape[0] == 0:
             return np.empty((0, self.lin.u_ss.size))
         return np.stack([self.first_input(x[i], k[i]) for i in range(x.shape[0])])
+
+
+@contextlib.contextmanager
+def _c_stdout_silenced() -> Iterator[None]:
+    """OSQP's C code prints "Polishing not needed …" to file descriptor 1 even with
+    ``verbose=False`` (when the polish finds no active bound); it would land in the middle of
+    ``abfcert drive``'s output. Only the solver call is silenced, at the descriptor level."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _root(m: np.ndarray) -> np.ndarray:

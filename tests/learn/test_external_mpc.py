@@ -161,3 +161,19 @@ def test_drive_without_the_solver_stack_is_one_line(
     )
     assert r.exit_code == 2, r.output
     assert "needs the learn extra" in r.output and not (tmp_path / "t.json").exists()
+
+
+def test_the_solver_call_cannot_print_into_the_cli_output(
+    capfd: pytest.CaptureFixture[str],
+) -> None:
+    """OSQP's C code writes to descriptor 1 regardless of ``verbose``; the solver call is
+    silenced there, and only there."""
+    import os
+
+    from abfcert.learn.mpc import _c_stdout_silenced
+
+    print("before", flush=True)
+    with _c_stdout_silenced():
+        os.write(1, b"from C\n")
+    os.write(1, b"after\n")
+    assert capfd.readouterr().out == "before\nafter\n"
