@@ -378,13 +378,6 @@ def trace(inst: Instance, r: Rollouts) -> TrackingTrace:
     )
 
 
-def reference_state(inst: Instance) -> list[float]:
-    """On the path (zero errors) at the target speed: where figures slice the barrier."""
-    ref = np.zeros(inst.n_states)
-    ref[inst.speed_column] = inst.target_speed
-    return ref.tolist()
-
-
 def times(seconds: list[float], failures: int) -> SolveTimes:
     a = np.array(seconds) if seconds else np.zeros(1)
     return SolveTimes(
@@ -500,6 +493,6 @@ def evaluate(
         controllers=results,
         wall_seconds=round(time.monotonic() - t_start, 3),
         versions=versions(),
-        reference=reference_state(inst),
+        reference=inst.reference().tolist(),
     )
     return ev, run

@@ -21,8 +21,7 @@ from abfcert.learn.barrier import TrainingSet
 from abfcert.learn.instance import Instance
 from abfcert.learn.policy import controller
 from abfcert.learn.quickcheck import sampled_check
-
-Box = tuple[tuple[float, ...], tuple[float, ...]]
+from abfcert.learn.source import Box
 
 
 @dataclass

@@ -97,6 +97,13 @@ class Instance:
     def speed_column(self) -> int:
         return self.states.index(self.speed)
 
+    def reference(self) -> np.ndarray:
+        """The reference full state: on the path (zero errors, every other state 0) at the
+        target speed — where the MPC linearises and the figures slice the barrier."""
+        x = np.zeros(self.n_states)
+        x[self.speed_column] = self.target_speed
+        return x
+
     @property
     def d_column(self) -> int:
         return self.states.index("d_e")

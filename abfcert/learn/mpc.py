@@ -154,17 +154,11 @@ class LinearModel:
     x_ref: np.ndarray  # (n,)
 
 
-def reference(instance: Instance) -> np.ndarray:
-    x = np.zeros(instance.n_states)
-    x[instance.speed_column] = instance.target_speed
-    return x
-
-
 def linearise(instance: Instance, dt: float, h: float = 1e-6) -> LinearModel:
     """Central-difference Jacobians of f at the reference, discretised by zero-order hold."""
     f = rhs(instance.model())
     n, m = instance.n_states, 2
-    x0, u0, w0 = reference(instance), np.zeros(m), np.zeros(1)
+    x0, u0, w0 = instance.reference(), np.zeros(m), np.zeros(1)
     z = np.concatenate([x0, u0, w0])
 
     def col(i: int) -> np.ndarray:

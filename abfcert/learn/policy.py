@@ -247,6 +247,8 @@ def load_policy(path: Path) -> dict[str, Any]:
     """The controller block of a policy file (ours, or a candidate's controller): an MLP, an
     analytic law with one law per control (e.g. ``abfcert.learn.stanley.stanley_block``), or
     an external controller abfcert can run (``abfcert.learn.mpc.mpc_block``)."""
+    from pydantic import BaseModel
+
     from abfcert.schema import parse_json, read_bytes
     from abfcert.schema.candidate import AnalyticController, ExternalController, MLPController
 
@@ -254,9 +256,11 @@ def load_policy(path: Path) -> dict[str, Any]:
     block = doc.get("controller", doc) if isinstance(doc, dict) else doc
     kind = block.get("kind") if isinstance(block, dict) else None
     analytic = kind == "analytic"
-    model = {"analytic": AnalyticController, "external": ExternalController}.get(
-        str(kind), MLPController
-    )
+    models: dict[str, type[BaseModel]] = {
+        "analytic": AnalyticController,
+        "external": ExternalController,
+    }
+    model = models.get(str(kind), MLPController)
     try:
         model.model_validate(block)
     except Exception as exc:
@@ -264,14 +268,8 @@ def load_policy(path: Path) -> dict[str, Any]:
             f"{path}: not an {kind if kind in ('analytic', 'external') else 'MLP'} controller "
             f"block ({' '.join(str(exc).split())[:300]})"
         ) from None
-    if kind == "external":
-        if block.get("controls") != list(CONTROLS):
-            raise InputError(f"{path}: controller controls must be {list(CONTROLS)}")
-        if block.get("name") != "mpc":
-            raise InputError(
-                f"{path}: the external controller {block.get('name')!r} is not one abfcert can run (known: mpc)"
-            )
-    elif analytic:
+    # an external controller's name is checked where it is built (external_controller)
+    if analytic:
         if sorted(block["laws"]) != sorted(CONTROLS):
             raise InputError(f"{path}: the analytic controller needs laws for {list(CONTROLS)}")
     elif block.get("controls") != list(CONTROLS):
