@@ -42,6 +42,7 @@ def build_settings(
     near_boundary_only: bool = False,
     max_leaves_per_cell: int | None = None,
     max_leaves_total: int | None = None,
+    split: str = "all",
 ) -> Settings:
     return Settings(
         mode=mode or "interval",  # type: ignore[arg-type]
@@ -57,6 +58,7 @@ def build_settings(
             DEFAULT_MAX_LEAVES_PER_CELL if max_leaves_per_cell is None else max_leaves_per_cell
         ),
         max_leaves_total=DEFAULT_MAX_LEAVES_TOTAL if max_leaves_total is None else max_leaves_total,
+        split=split,  # type: ignore[arg-type]
     )
 
 

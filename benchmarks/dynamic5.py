@@ -13,7 +13,9 @@ dynamic-bicycle barrier stands.
   domain where float B ≥ 0 (the enclosure rule B < 0 on ∂D), the share of points of its zero
   level where float L_f B > 0 at both extreme κ (is the barrier right, whatever the bounds
   say), and a seeded sample of its boundary cells refined with the default leaf budget:
-  the share certified, the seconds per cell, and the full refinement extrapolated from them.
+  the share certified, the seconds per cell, and the full refinement extrapolated from them
+  — once with each refinement split (``all``: 2^d children a level; ``cyclic``: two, the
+  dimensions in turn), the leaves of the cells each certifies counted apart.
 
 Prints tables and writes ``benchmarks/results/dynamic5.json``. Run with the machine's load
 (``uptime``) recorded beside it: every time here is wall time.
@@ -160,6 +162,8 @@ def _zero_level(p: Any, rng: np.random.Generator, n: int = 20_000) -> np.ndarray
 
 
 def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[str, Any]:
+    from dataclasses import replace
+
     from abfcert.check.cells import CERTIFIED, UNDECIDED, VIOLATION, refine_cells
     from abfcert.check.classify import classify
     from abfcert.check.grid import Grid
@@ -194,9 +198,29 @@ def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[s
     t_classify = time.perf_counter() - t
     boundary = np.nonzero(status == BOUNDARY)[0]
     pick = np.sort(rng.choice(boundary, size=min(sample, boundary.size), replace=False))
-    t = time.perf_counter()
-    r = refine_cells(p, grid, s, pick, s.max_leaves_per_cell)
-    t_refine = time.perf_counter() - t
+    splits = {}
+    for split in ("all", "cyclic"):
+        s_k = replace(s, split=split)
+        t = time.perf_counter()
+        r_k = refine_cells(p, grid, s_k, pick, s_k.max_leaves_per_cell)
+        t_k = time.perf_counter() - t
+        ok = r_k.status == CERTIFIED
+        splits[split] = {
+            "certified": int(ok.sum()),
+            "violation": int((r_k.status == VIOLATION).sum()),
+            "undecided": int((r_k.status == UNDECIDED).sum()),
+            "leaves": int(r_k.leaves.sum()),
+            "leaves_per_certified_cell_mean": float(r_k.leaves[ok].mean()) if ok.any() else None,
+            "leaves_per_certified_cell_p90": float(np.percentile(r_k.leaves[ok], 90))
+            if ok.any()
+            else None,
+            "max_depth": int(r_k.depth.max()) if r_k.depth.size else 0,
+            "seconds": round(t_k, 2),
+            "extrapolated_refinement_seconds": round(t_k / max(1, pick.size) * boundary.size),
+        }
+        print(f"split {split}: {splits[split]}")
+        if split == "all":
+            r, t_refine = r_k, t_k
     per_cell = t_refine / max(1, pick.size)
     out = {
         "candidate": label or str(path),
@@ -218,6 +242,7 @@ def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[s
         "sample_seconds": round(t_refine, 2),
         "seconds_per_boundary_cell": round(per_cell, 3),
         "extrapolated_refinement_seconds": round(per_cell * boundary.size, 0),
+        "splits": splits,
     }
     for key, v in out.items():
         print(f"{key}: {v}")

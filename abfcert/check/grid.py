@@ -95,6 +95,19 @@ def split(lo: F64, hi: F64) -> tuple[F64, F64, np.ndarray]:
     return c_lo.reshape(n * k, d), c_hi.reshape(n * k, d), np.asarray(ok_dim.all(axis=1))
 
 
+def split_along(lo: F64, hi: F64, dim: int) -> tuple[F64, F64]:
+    """Split every box in two at the float midpoint of dimension ``dim`` (shared by both
+    halves): children of box i are rows ``2i`` (lower half) and ``2i + 1`` (upper half); an
+    unsplittable dimension gives a degenerate upper half (see :func:`split_mask`)."""
+    mid = 0.5 * lo[:, dim] + 0.5 * hi[:, dim]
+    mid = np.where((lo[:, dim] < mid) & (mid < hi[:, dim]), mid, hi[:, dim])
+    c_lo = np.repeat(lo, 2, axis=0)
+    c_hi = np.repeat(hi, 2, axis=0)
+    c_hi[0::2, dim] = mid
+    c_lo[1::2, dim] = mid
+    return c_lo, c_hi
+
+
 def split_mask(lo: F64, hi: F64) -> np.ndarray:
     """Children produced by :func:`split` that are genuine (not degenerate copies)."""
     return np.asarray((hi > lo).all(axis=1))

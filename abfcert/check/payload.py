@@ -123,6 +123,7 @@ def settings_record(s: Settings) -> cm.SettingsRecord:
         witness_leaves=s.witness_leaves,
         max_leaves_total=s.max_leaves_total,
         tight=s.tight,
+        split=s.split,
         near_boundary_only=s.near_boundary_only,
         rounding=ROUNDING,
         batch_rows=BATCH_ROWS,

@@ -48,6 +48,7 @@ def recorded_settings(
         witness_leaves=st.witness_leaves,
         max_leaves_total=st.max_leaves_total,
         tight=st.tight,
+        split=st.split,
         near_boundary_only=st.near_boundary_only,
         search=False,
         stop_at=tuple((w.cell, w.level) for w in witnesses),

@@ -1,7 +1,13 @@
 """Step 3 of the cell pipeline: refinement of the boundary cells the Lie bound did not certify.
 
-A pending leaf is split into its 2^d children (tiling it exactly); children whose B bounds
-exclude 0 drop out (``{B = 0}`` does not meet them); the others get their own Lie bound, and
+A pending leaf is split into its 2^d children (``split = "all"``), or into two halves along
+one dimension, the dimensions taken in turn level after level (``"cyclic"``: after d levels
+every leaf has been halved once along each dimension, as one ``"all"`` level would, but
+children that {B = 0} misses drop out, and children that certify stop, after each halving
+rather than after all d, and a cell's budget is spent in steps of 2 rather than 2^d leaves:
+measured on a 5-D barrier, more open cells certify at the same budget, in more time). Either way the
+children tile the leaf exactly; children whose B bounds exclude 0 drop out (``{B = 0}`` does
+not meet them); the others get their own Lie bound, and
 those that certify are done. A cell is certified when none of its leaves is left pending.
 Refinement is adaptive: it goes on, level after level, for every cell that is still
 undecided, and stops for a cell only when its next split would exceed its leaf budget (its
@@ -20,7 +26,7 @@ import numpy as np
 from abfcert.check.bounds import LeafBounds, leaf_bounds, value_bounds
 from abfcert.check.condition import certifies
 from abfcert.check.geometry import level_set_area
-from abfcert.check.grid import split, split_mask
+from abfcert.check.grid import split, split_along, split_mask
 from abfcert.check.problem import Problem
 from abfcert.check.settings import Settings
 from abfcert.interval.rounding import F64
@@ -186,8 +192,12 @@ def _next_level(p: Problem, s: Settings, c: _Cells, active: Leaves, level: int) 
     the certified ones; returns the uncertified children."""
     n = c.leaves.size
     dom_w = p.domain_hi - p.domain_lo
-    k = 1 << active.lo.shape[1]
-    ch_lo, ch_hi, _ = split(active.lo, active.hi)
+    d = active.lo.shape[1]
+    k = _children(s, d)
+    if s.split == "cyclic":
+        ch_lo, ch_hi = split_along(active.lo, active.hi, (level - 1) % d)
+    else:
+        ch_lo, ch_hi, _ = split(active.lo, active.hi)
     parent = np.repeat(active.owner, k)
     # a child inherits its parent's hold-period enclosure (as it contains the child's)
     keep = np.repeat(np.arange(active.size), k)
@@ -211,6 +221,15 @@ def _next_level(p: Problem, s: Settings, c: _Cells, active: Leaves, level: int) 
     )
     np.minimum.at(c.lie_worst, parent, clb.lie_lo)
     return Leaves.of(parent, ch_lo, ch_hi, clb).take(np.nonzero(~good)[0])
+
+
+def _children(s: Settings, d: int) -> int:
+    return 2 if s.split == "cyclic" else 1 << d
+
+
+def _round(s: Settings, d: int) -> int:
+    """Levels that halve every dimension once: the unit of depth, stalling and searching."""
+    return d if s.split == "cyclic" else 1
 
 
 def refine(
@@ -238,10 +257,13 @@ def refine(
     rows = np.nonzero(~ok0)[0]
     active = Leaves.of(rows, lo[rows], hi[rows], _rows_of(lb, rows))
     frozen = active.take(np.empty(0, dtype=np.int64))
-    k = 1 << lo.shape[1]
-    for level in range(1, (0 if s.near_boundary_only else s.depth) + 1):
+    k = _children(s, lo.shape[1])
+    per = _round(s, lo.shape[1])
+    levels = 0 if s.near_boundary_only else s.depth * per
+    for level in range(1, levels + 1):
         done_levels = level - 1
-        if decide is not None and done_levels and done_levels % SEARCH_EVERY == 0 and active.size:
+        searched = done_levels and done_levels % (SEARCH_EVERY * per) == 0
+        if decide is not None and searched and active.size:
             active, frozen = _move(active, frozen, decide(active, c.depth))
         # over budget: the cell's leaves stay as they are (pending) instead of being split
         counts = np.bincount(active.owner, minlength=n)
@@ -251,9 +273,11 @@ def refine(
         if active.size == 0:
             break
         active = _next_level(p, s, c, active, level)
+        if level % per:
+            continue  # a cyclic round is judged whole: one halving gains along one dimension
         worst = np.full(n, np.inf)
         np.minimum.at(worst, active.owner, np.where(np.isnan(active.lie), -np.inf, active.lie))
-        c.futile = _stalled(c.futile, worst, c.prev_worst, level, s.tau, p.gamma is None)
+        c.futile = _stalled(c.futile, worst, c.prev_worst, level // per, s.tau, p.gamma is None)
         c.prev_worst = worst
         c.exhausted |= c.futile >= FUTILE_LEVELS
         active, frozen = _move(active, frozen, c.futile >= FUTILE_LEVELS)

@@ -192,6 +192,14 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     help="leaf budget of the whole grid, shared over the open cells; 0: none [default: 16M]",
 )
 @click.option(
+    "--split",
+    type=click.Choice(["all", "cyclic"]),
+    default="all",
+    show_default=True,
+    help="refinement: each leaf into its 2^d children a level, or in two along one dimension "
+    "at a time, in turn (the budget spent in finer steps: more cells certified, more time)",
+)
+@click.option(
     "--workers",
     type=click.IntRange(1, 256),
     default=None,
@@ -266,6 +274,7 @@ def check(
     depth: int | None,
     max_leaves_per_cell: int | None,
     max_leaves: int | None,
+    split: str,
     workers: int | None,
     scheduler: str | None,
     dask_local: int | None,
@@ -304,6 +313,7 @@ def check(
         depth=depth,
         max_leaves_per_cell=max_leaves_per_cell,
         max_leaves_total=max_leaves,
+        split=split,
         workers=workers,
         epsilon_max=epsilon_max,
         require=require,

@@ -85,6 +85,10 @@ class BarrierConfig:
     # the loop as deployed: every check of the rounds (and the final one) certifies it
     hold_dt: float | None = None  # the control held over each period (sample-and-hold)
     precision: str | None = None  # the controller network's arithmetic ("float32" for torch)
+    # in 4-D and up no boundary cell certifies unrefined: the rounds also refine this many of
+    # the uncertified cells (cyclic split, ``refine_leaves`` leaves each) and learn from those
+    refine_sample: int = 0
+    refine_leaves: int = 512
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -93,6 +97,9 @@ class BarrierConfig:
                 d.pop(k)
         if all(getattr(self, k) is None for k in _DEPLOYED_FIELDS):  # likewise every row's
             for k in _DEPLOYED_FIELDS:
+                d.pop(k)
+        if self.refine_sample == 0:
+            for k in ("refine_sample", "refine_leaves"):
                 d.pop(k)
         return d
 
@@ -471,6 +478,9 @@ def run_barrier(
             instance.grid,
             workers=cfg.workers,
             answer=None if source is None else source.answer,
+            refine_sample=cfg.refine_sample,
+            refine_leaves=cfg.refine_leaves,
+            seed=cfg.seed,
         ) as qc,
         bar("adversarial rounds", cfg.max_rounds + 1, enabled=show_progress) as b,
     ):

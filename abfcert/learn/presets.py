@@ -250,6 +250,8 @@ def _dynamic5_full(seed: int, workers: int) -> Preset:
             max_rounds=12,
             patience=4,
             trajectories=20,
+            refine_sample=400,
+            refine_leaves=512,
         ),
     )
 

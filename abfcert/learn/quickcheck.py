@@ -117,9 +117,15 @@ class QuickChecker:
         safety: float = 2.0,
         substeps: int = 2,
         answer: Answer | None = None,
+        refine_sample: int = 0,
+        refine_leaves: int = 512,
+        seed: int = 0,
     ) -> None:
         from abfcert.check.grid import Grid
 
+        self.refine_sample = refine_sample
+        self.refine_leaves = refine_leaves
+        self._rng = np.random.default_rng(seed)
         self.grid = Grid.build(list(lo), list(hi), list(cells))
         self.workers = workers
         self.substeps = substeps
@@ -148,6 +154,9 @@ class QuickChecker:
 
         out = []
         for (lo, hi), sign in ((self._neg, -1.0), (self._pos, 1.0)):
+            if lo.shape[0] == 0:  # no prescribed-sign cells registered
+                out.append(np.empty((0, lo.shape[1])))
+                continue
             x = 0.5 * lo + 0.5 * hi
             b, g = barrier_screen(barrier, x)
             reach = self.safety * (np.abs(g) * 0.5 * (hi - lo)).sum(axis=1)
@@ -175,21 +184,54 @@ class QuickChecker:
             )
         p = cert.predicate
         neg, pos = self.sign_failures(cert.result.problem, barrier)
+        unc, eps = p.counts.uncertified, p.epsilon.cells
+        per_class = {c.dim: c.epsilon for c in p.epsilon.per_class}
+        worst, points = p.epsilon.verdict_value, uncertified_points(cert.result)
+        if self.refine_sample and mode == "interval" and unc:
+            share, points = self._refined_sample(cert.result)
+            unc = round(unc * share)
+
+            def scale(e: float | None) -> float | None:
+                return None if e is None else e * share
+
+            eps, worst = scale(eps), scale(worst)
+            per_class = {k: scale(v) for k, v in per_class.items()}
         return QuickResult(
             boundary=p.counts.boundary,
-            certified=p.counts.certified,
+            certified=p.counts.boundary - unc,
             certified_with_zero=p.counts.certified_with_zero,
-            uncertified=p.counts.uncertified,
-            epsilon=p.epsilon.cells,
-            per_class={c.dim: c.epsilon for c in p.epsilon.per_class},
-            verdict_value=p.epsilon.verdict_value,
-            counterexamples=uncertified_points(cert.result),
+            uncertified=unc,
+            epsilon=eps,
+            per_class=per_class,
+            verdict_value=worst,
+            counterexamples=points,
             seconds=time.perf_counter() - t0,
             enclosure_failed=p.enclosure.failed,
             must_be_unsafe=neg,
             must_be_safe=pos,
             mode=mode,
         )
+
+    def _refined_sample(self, result: Any) -> tuple[float, np.ndarray]:
+        """Refine a random sample of the uncertified boundary cells: the share still
+        uncertified (it scales the round's ε, an estimate), and the centres of their pending
+        leaves' hulls and any proven witnesses (the counterexamples)."""
+        from abfcert.check.cells import CERTIFIED, refine_cells
+        from abfcert.check.sections import boundary_status
+        from abfcert.check.settings import Settings
+
+        c = result.cells
+        open_ = c.b_index[boundary_status(c) != CERTIFIED]
+        n = min(self.refine_sample, open_.size)
+        pick = np.sort(self._rng.choice(open_, size=n, replace=False))
+        s = Settings(split="cyclic", max_leaves_per_cell=self.refine_leaves, workers=1)
+        r = refine_cells(result.problem, self.grid, s, pick, self.refine_leaves)
+        bad = r.status != CERTIFIED
+        pts = 0.5 * r.leak_lo[bad] + 0.5 * r.leak_hi[bad]
+        if r.witnesses is not None and r.witnesses.proved.size:
+            pts = np.concatenate([pts, r.witnesses.fixed[:, list(result.problem.dim_columns)]])
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        return float(bad.mean()), np.asarray(pts, dtype=np.float64)
 
     def __enter__(self) -> QuickChecker:
         return self

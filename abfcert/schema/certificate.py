@@ -53,6 +53,11 @@ class SettingsRecord(Strict):
     witness_leaves: int = Field(default=1, description="leaves searched per uncertified cell")
     max_leaves_total: int = Field(default=0, description="leaf budget of the grid (0: none)")
     tight: bool
+    split: Literal["all", "cyclic"] = Field(
+        default="all",
+        description="refinement: every leaf into its 2^d children a level (all), or into two "
+        "halves along one dimension, the dimensions in turn (cyclic)",
+    )
     near_boundary_only: bool
     rounding: str
     batch_rows: int

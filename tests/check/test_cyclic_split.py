@@ -1,0 +1,104 @@
+"""The cyclic refinement (``Settings.split = "cyclic"``): a leaf is halved along one dimension
+a level, the dimensions in turn. It must tile exactly, reach the same known answers as the
+2^d split, record itself in the certificate, and recheck."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from builders import to_bytes
+from cases import ball, leaking_arc, run
+from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from abfcert.check.grid import split_along, split_mask
+from abfcert.cli.main import cli
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(1, 5),
+    st.integers(0, 4),
+    st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=10, max_size=10),
+)
+def test_halves_tile_the_box(d: int, axis: int, corners: list[float]) -> None:
+    axis %= d
+    a, b = np.array(corners[:d]), np.array(corners[5 : 5 + d])
+    lo, hi = np.minimum(a, b)[None, :], np.maximum(a, b)[None, :]
+    c_lo, c_hi = split_along(lo, hi, axis)
+    assert c_lo.shape == (2, d)
+    others = [k for k in range(d) if k != axis]
+    assert (c_lo[:, others] == lo[:, others]).all() and (c_hi[:, others] == hi[:, others]).all()
+    assert c_lo[0, axis] == lo[0, axis] and c_hi[1, axis] == hi[0, axis]
+    assert c_hi[0, axis] == c_lo[1, axis]  # one shared midpoint: no gap, no overlap
+    assert lo[0, axis] <= c_hi[0, axis] <= hi[0, axis]
+    halved = c_hi[:, axis] > c_lo[:, axis]
+    if lo[0, axis] < hi[0, axis] and not halved.all():
+        assert np.nextafter(lo[0, axis], np.inf) == hi[0, axis]  # only adjacent floats
+
+
+def test_an_unsplittable_dimension_gives_a_degenerate_upper_half() -> None:
+    lo = np.array([[1.0, 0.0]])
+    hi = np.array([[np.nextafter(1.0, 2.0), 1.0]])
+    c_lo, c_hi = split_along(lo, hi, 0)
+    assert split_mask(c_lo, c_hi).tolist() == [True, False]
+    assert c_lo[0].tolist() == lo[0].tolist() and c_hi[0].tolist() == hi[0].tolist()
+
+
+def test_the_leaking_arc_gets_the_same_answer() -> None:
+    a = run(leaking_arc(), depth=6)
+    b = run(leaking_arc(), depth=6, split="cyclic")
+    pa, pb = a.predicate, b.predicate
+    assert (pb.verdict.evidence, pb.verdict.klass) == (pa.verdict.evidence, pa.verdict.klass)
+    assert pb.settings.split == "cyclic" and pa.settings.split == "all"
+    assert pb.counts.violation > 0
+    assert pb.epsilon.area_estimate is not None and pa.epsilon.area_estimate is not None
+    assert abs(pb.epsilon.area_estimate - 1 / 3) < 0.05  # the arc |φ| < π/3 leaks
+
+
+@pytest.mark.parametrize("n", [4, 5])
+def test_the_stable_ball_is_proved_either_way(n: int) -> None:
+    a = run(ball(n, 8), depth=2)
+    b = run(ball(n, 8), depth=2, split="cyclic")
+    for r in (a, b):
+        assert (r.predicate.verdict.evidence, r.predicate.verdict.klass) == ("proved", "barrier")
+        assert r.predicate.counts.uncertified == 0
+
+
+def test_a_cyclic_certificate_rechecks(tmp_path: Path) -> None:
+    cand = tmp_path / "c.json"
+    cand.write_bytes(to_bytes(leaking_arc(cells=40)))
+    cert = tmp_path / "c.cert.json"
+    runner = CliRunner()
+    args = ["check", str(cand), "-o", str(cert), "--workers", "1", "--quiet"]
+    res = runner.invoke(cli, [*args, "--split", "cyclic", "--require", "estimated rejected"])
+    assert res.exit_code == 0, res.output
+    payload = json.loads(cert.read_text())
+    assert "payload" in payload
+    res = runner.invoke(cli, ["verify", str(cert), "--candidate", str(cand), "--recheck"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(cli, [*args, "--split", "halves"])
+    assert res.exit_code == 2 and "halves" in res.output
+
+
+def test_the_learners_refined_quick_check_finds_the_leak() -> None:
+    """4-D drifting ball: no boundary cell certifies unrefined at this resolution; the refined
+    sample certifies some, scales ε down by what it certified, and returns counterexamples on
+    the leaking cap (x_0 > 1/k) only."""
+    from abfcert.learn.quickcheck import QuickChecker
+
+    n, cells, k = 4, 6, 2.0
+    cand = ball(n, cells, k)
+    data, block = to_bytes(cand), cand["barrier"]
+    lo, hi = np.full(n, -1.5), np.full(n, 1.5)
+    plain = QuickChecker(lo, hi, (cells,) * n, workers=1).run(data, block)
+    refined = QuickChecker(lo, hi, (cells,) * n, workers=1, refine_sample=10_000, refine_leaves=256)
+    q = refined.run(data, block)
+    assert plain.uncertified > 0 and 0 < q.uncertified < plain.uncertified
+    assert q.epsilon is not None and plain.epsilon is not None and q.epsilon < plain.epsilon
+    assert q.counterexamples.shape[0] > 0 and q.counterexamples.shape[1] == n
+    assert (q.counterexamples[:, 0] > 1.0 / k - 3.0 / cells).all()
