@@ -26,6 +26,7 @@ from abfcert.check.sections import boundary_status
 from abfcert.check.separation import check_box
 from abfcert.check.settings import Settings
 from abfcert.check.status import INSIDE, OUTSIDE, UNDECIDED, VIOLATION
+from abfcert.check.witness import Witnesses
 from abfcert.errors import InputError
 from abfcert.interval.allocator import keep_freed_memory
 from abfcert.interval.quiet import quietly
@@ -139,11 +140,26 @@ def uncertified_points(result: CheckResult) -> F64:
     c = result.cells
     b_status = boundary_status(c)
     unc = (b_status == UNDECIDED) | (b_status == VIOLATION)
-    centres = 0.5 * c.leak_lo[unc] + 0.5 * c.leak_hi[unc]
-    if c.witnesses is not None and c.witnesses.proved.size:
-        pts = c.witnesses.fixed[:, list(result.problem.dim_columns)]
-        centres = np.concatenate([centres, pts])
+    return counterexample_points(
+        c.leak_lo[unc], c.leak_hi[unc], c.witnesses, result.problem.dim_columns
+    )
+
+
+def counterexample_points(
+    leak_lo: F64, leak_hi: F64, witnesses: Witnesses | None, dim_columns: tuple[int, ...]
+) -> F64:
+    """The centres of the given leak hulls and the proved witnesses' points (finite only)."""
+    centres = 0.5 * leak_lo + 0.5 * leak_hi
+    if witnesses is not None and witnesses.proved.size:
+        centres = np.concatenate([centres, witnesses.fixed[:, list(dim_columns)]])
     return np.asarray(centres[np.isfinite(centres).all(axis=1)], dtype=np.float64)
 
 
-__all__ = ["CheckResult", "check_candidate", "decode_decisions", "run_cells", "uncertified_points"]
+__all__ = [
+    "CheckResult",
+    "check_candidate",
+    "counterexample_points",
+    "decode_decisions",
+    "run_cells",
+    "uncertified_points",
+]

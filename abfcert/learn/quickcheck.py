@@ -184,11 +184,12 @@ class QuickChecker:
             )
         p = cert.predicate
         neg, pos = self.sign_failures(cert.result.problem, barrier)
-        unc, eps = p.counts.uncertified, p.epsilon.cells
+        unc, certified, eps = p.counts.uncertified, p.counts.certified, p.epsilon.cells
         per_class = {c.dim: c.epsilon for c in p.epsilon.per_class}
         worst, points = p.epsilon.verdict_value, uncertified_points(cert.result)
         if self.refine_sample and mode == "interval" and unc:
             share, points = self._refined_sample(cert.result)
+            certified += unc - round(unc * share)  # the sample's share, an estimate
             unc = round(unc * share)
 
             def scale(e: float | None) -> float | None:
@@ -198,7 +199,7 @@ class QuickChecker:
             per_class = {k: scale(v) for k, v in per_class.items()}
         return QuickResult(
             boundary=p.counts.boundary,
-            certified=p.counts.boundary - unc,
+            certified=certified,
             certified_with_zero=p.counts.certified_with_zero,
             uncertified=unc,
             epsilon=eps,
@@ -217,6 +218,7 @@ class QuickChecker:
         uncertified (it scales the round's ε, an estimate), and the centres of their pending
         leaves' hulls and any proven witnesses (the counterexamples)."""
         from abfcert.check.cells import CERTIFIED, refine_cells
+        from abfcert.check.run import counterexample_points
         from abfcert.check.sections import boundary_status
         from abfcert.check.settings import Settings
 
@@ -227,11 +229,10 @@ class QuickChecker:
         s = Settings(split="cyclic", max_leaves_per_cell=self.refine_leaves, workers=1)
         r = refine_cells(result.problem, self.grid, s, pick, self.refine_leaves)
         bad = r.status != CERTIFIED
-        pts = 0.5 * r.leak_lo[bad] + 0.5 * r.leak_hi[bad]
-        if r.witnesses is not None and r.witnesses.proved.size:
-            pts = np.concatenate([pts, r.witnesses.fixed[:, list(result.problem.dim_columns)]])
-        pts = pts[np.isfinite(pts).all(axis=1)]
-        return float(bad.mean()), np.asarray(pts, dtype=np.float64)
+        pts = counterexample_points(
+            r.leak_lo[bad], r.leak_hi[bad], r.witnesses, result.problem.dim_columns
+        )
+        return float(bad.mean()), pts
 
     def __enter__(self) -> QuickChecker:
         return self

@@ -4,6 +4,7 @@ a level, the dimensions in turn. It must tile exactly, reach the same known answ
 
 from __future__ import annotations
 
+import base64
 import json
 from pathlib import Path
 
@@ -77,8 +78,8 @@ def test_a_cyclic_certificate_rechecks(tmp_path: Path) -> None:
     args = ["check", str(cand), "-o", str(cert), "--workers", "1", "--quiet"]
     res = runner.invoke(cli, [*args, "--split", "cyclic", "--require", "estimated rejected"])
     assert res.exit_code == 0, res.output
-    payload = json.loads(cert.read_text())
-    assert "payload" in payload
+    statement = json.loads(base64.b64decode(json.loads(cert.read_bytes())["payload"]))
+    assert statement["predicate"]["settings"]["split"] == "cyclic"
     res = runner.invoke(cli, ["verify", str(cert), "--candidate", str(cand), "--recheck"])
     assert res.exit_code == 0, res.output
     res = runner.invoke(cli, [*args, "--split", "halves"])
