@@ -169,10 +169,12 @@ def verify(
     recheck: bool = False,
     transitions: str | Path | bytes | None = None,
     workers: int = 1,
+    recheck_sample: int = 0,
+    sample_seed: int = 0,
 ) -> VerifyReport:
     """Audit a certificate (signature, schema, candidate hash, arithmetic) and, with
     ``recheck``, re-run its check; a sampled-mode recheck needs the ``transitions`` it was
-    estimated from."""
+    estimated from. ``recheck_sample=N`` re-runs N seeded boundary cells instead."""
     env = (
         certificate
         if isinstance(certificate, bytes)
@@ -188,6 +190,13 @@ def verify(
         if isinstance(transitions, bytes) or transitions is None
         else read_bytes(transitions, what="transitions")
     )
-    return verify_certificate(  # type: ignore[arg-type]
-        env, candidate=cand, pubkey=pubkey, do_recheck=recheck, transitions=trans, workers=workers
+    return verify_certificate(
+        env,
+        candidate=cand,
+        pubkey=pubkey,  # type: ignore[arg-type]
+        do_recheck=recheck,
+        transitions=trans,
+        workers=workers,
+        recheck_sample=recheck_sample,
+        sample_seed=sample_seed,
     )

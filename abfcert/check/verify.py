@@ -69,8 +69,16 @@ def verify_certificate(
     workers: int = 1,
     transitions: bytes | None = None,
     progress: Progress | None = None,
+    recheck_sample: int = 0,
+    sample_seed: int = 0,
 ) -> VerifyReport:
-    """All the checks; failures are findings (the report says which), bad input raises."""
+    """All the checks; failures are findings (the report says which), bad input raises.
+    ``recheck_sample`` > 0 re-runs that many seeded boundary cells instead of the whole check
+    (:mod:`abfcert.check.recheck_sample`)."""
+    if do_recheck and recheck_sample:
+        raise InputError("--recheck and --recheck-sample: choose one")
+    if (do_recheck or recheck_sample) and candidate is None:
+        raise InputError("--recheck needs the candidate (--candidate)")
     rep = VerifyReport()
     try:
         v, pred = open_certificate(envelope, [pubkey] if pubkey is not None else None)
@@ -99,14 +107,18 @@ def verify_certificate(
         )
     for f in arithmetic(pred):
         rep.findings.append(f)
-    if do_recheck:
-        if candidate is None:
-            raise InputError("--recheck needs the candidate (--candidate)")
-        if rep.ok:
-            try:
-                rep.findings += recheck(
-                    pred, candidate, workers=workers, transitions=transitions, progress=progress
-                )
-            except VerificationError as exc:  # bad input (InputError) propagates: exit 2
-                rep.add("recheck", False, exc.one_line())
+    if recheck_sample and rep.ok and candidate is not None:
+        from abfcert.check.recheck_sample import recheck_sample as rerun_sample
+
+        try:
+            rep.findings += rerun_sample(pred, candidate, recheck_sample, seed=sample_seed)
+        except VerificationError as exc:
+            rep.add("recheck sample", False, exc.one_line())
+    if do_recheck and candidate is not None and rep.ok:
+        try:
+            rep.findings += recheck(
+                pred, candidate, workers=workers, transitions=transitions, progress=progress
+            )
+        except VerificationError as exc:  # bad input (InputError) propagates: exit 2
+            rep.add("recheck", False, exc.one_line())
     return rep

@@ -373,6 +373,20 @@ def check(
     is_flag=True,
     help="re-run the check and compare decisions, ε, witnesses and zero points",
 )
+@click.option(
+    "--recheck-sample",
+    type=click.IntRange(1, 10_000_000),
+    default=None,
+    metavar="N",
+    help="re-run N boundary cells drawn at random (seeded) instead of the whole check",
+)
+@click.option(
+    "--sample-seed",
+    type=click.IntRange(0),
+    default=0,
+    show_default=True,
+    help="for --recheck-sample",
+)
 @click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True)
 @click.option(
     "--transitions",
@@ -384,6 +398,8 @@ def verify(
     candidate: str | None,
     pubkey: str | None,
     recheck: bool,
+    recheck_sample: int | None,
+    sample_seed: int,
     workers: int,
     transitions: str | None,
 ) -> None:
@@ -396,7 +412,7 @@ def verify(
     env = read_bytes(certificate, what="certificate")
     cand = read_bytes(candidate, what="candidate") if candidate else None
     key = attest.load_public_key(pubkey) if pubkey else None
-    if recheck and cand is None:
+    if (recheck or recheck_sample) and cand is None:
         raise InputError("--recheck needs --candidate")
     trans = read_bytes(transitions, what="transitions") if transitions else None
     with progress_bar(err if recheck else None, "re-checking cells") as cb:
@@ -408,6 +424,8 @@ def verify(
             workers=workers,
             transitions=trans,
             progress=cb.cells,
+            recheck_sample=recheck_sample or 0,
+            sample_seed=sample_seed,
         )
     for f in rep.findings:
         mark = "[green]ok[/green]  " if f.passed else "[red]FAIL[/red]"
