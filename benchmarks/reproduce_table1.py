@@ -1,4 +1,7 @@
 """Table 1 of the paper, kinematic or dynamic row: our pipeline beside the paper's numbers.
+``--system dynamic-5d`` is the row the paper retreated from (issue 13): the dynamic model's
+barrier over all five states, certified in interval mode; ``--certificate`` reuses a check
+already run (its decisions stand in for the leaves in the closed loop).
 
 (``--system torcs``: the TORCS row on the real simulator, see ``benchmarks/table1_torcs.py``.)
 
@@ -71,6 +74,49 @@ SAMPLED_CONSTANTS = {
 }
 
 
+SYSTEMS = {"dynamic-5d": "dynamic5"}  # benchmark name → the learner's system
+
+
+def _rel(path: Path) -> str:
+    path = path.resolve()
+    return str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)
+
+
+def _reuse(cert: Path, data: bytes) -> Any:
+    """A certificate of the candidate, verified (signature, candidate hash), as the check's
+    result would be: ``.predicate`` and no leaves (``.result`` None)."""
+    from types import SimpleNamespace
+
+    import abfcert
+
+    report = abfcert.verify(cert, candidate=data)
+    if not report.ok or report.predicate is None:
+        failed = "; ".join(f"{f.name}: {f.detail}" for f in report.findings if not f.passed)
+        raise SystemExit(f"{cert}: does not verify against the candidate: {failed}")
+    return SimpleNamespace(predicate=report.predicate, result=None)
+
+
+def _full_state(p: Any, final: Any, peak_rss_mb: float | None, workers: int) -> dict[str, Any]:
+    """Issue 13's extra keys: how the check scaled (base grid, leaves, boundary cells, time,
+    memory)."""
+    import resource
+
+    rss = peak_rss_mb
+    if rss is None and getattr(final, "result", None) is not None:
+        # this process plus its largest worker, times the workers: an upper bound
+        own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        rss = own + child * max(1, workers)
+    return {
+        "base_grid": list(p.grid.cells),
+        "leaves_examined": p.grid.leaves_examined,
+        "boundary_cells": p.counts.boundary,
+        "peak_rss_mb": None if rss is None else round(rss, 1),
+        "check_seconds": p.timings.wall_seconds,
+        "split": p.settings.split,
+    }
+
+
 def _load() -> float:
     return round(os.getloadavg()[0], 2)
 
@@ -115,7 +161,7 @@ def _sampled(data: bytes, workers: int, keep: list[Any] | None = None) -> dict[s
 
 
 def _consistency(
-    cand: dict[str, Any], result: Any, n: int, system: str = "kinematic"
+    cand: dict[str, Any], result: Any, n: int, system: str = "kinematic", leaks: Any = None
 ) -> dict[str, Any]:
     from abfcert.learn.consistency import check_consistency
     from abfcert.learn.instance import INSTANCES
@@ -124,7 +170,7 @@ def _consistency(
     for mode in ("worst", "random"):
         t = time.perf_counter()
         c = check_consistency(
-            cand, result, INSTANCES[system], n=n, duration=5.0, dt=0.005, mode=mode
+            cand, result, INSTANCES[system], n=n, duration=5.0, dt=0.005, mode=mode, leaks=leaks
         )
         s = c.summary()
         s["seconds"] = round(time.perf_counter() - t, 1)
@@ -134,11 +180,25 @@ def _consistency(
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--system", choices=["kinematic", "dynamic", "torcs"], default="kinematic")
+    ap.add_argument(
+        "--system", choices=["kinematic", "dynamic", "dynamic-5d", "torcs"], default="kinematic"
+    )
     ap.add_argument("--policy", type=Path, default=None, help="[certificates/<system>/policy.json]")
     ap.add_argument("--train-policy", action="store_true", help="retrain the SAC policy first")
     ap.add_argument(
         "--candidate", type=Path, default=None, help="measure this candidate (no training)"
+    )
+    ap.add_argument(
+        "--certificate",
+        type=Path,
+        default=None,
+        help="with --candidate: this certificate of it instead of a new check",
+    )
+    ap.add_argument(
+        "--peak-rss-mb",
+        type=float,
+        default=None,
+        help="with --certificate: the measured peak memory of the check that wrote it",
     )
     ap.add_argument("--run-dir", type=Path, default=None, help="[runs/table1-<system>]")
     ap.add_argument("--seed", type=int, default=0)
@@ -167,13 +227,17 @@ def main() -> None:
         "--transitions-dir", type=Path, default=None, help="torcs: keep each estimate's answers"
     )
     args = ap.parse_args()
-    system = args.system
-    if system == "torcs":
+    if args.system == "torcs":
         _torcs(args)
         return
-    args.policy = args.policy or ROOT / "certificates" / system / "policy.json"
-    args.run_dir = args.run_dir or ROOT / "runs" / f"table1-{system}"
-    args.out = args.out or RESULTS / f"table1_{system}.json"
+    if args.certificate is not None and args.candidate is None:
+        ap.error("--certificate needs --candidate")
+    system = SYSTEMS.get(args.system, args.system)
+    args.policy = args.policy or ROOT / "certificates" / "dynamic" / "policy.json"
+    if args.system == "kinematic":
+        args.policy = ROOT / "certificates" / "kinematic" / "policy.json"
+    args.run_dir = args.run_dir or ROOT / "runs" / f"table1-{args.system}"
+    args.out = args.out or RESULTS / f"table1_{args.system.replace('-', '_')}.json"
 
     import abfcert
     from abfcert.api import build_settings
@@ -183,6 +247,7 @@ def main() -> None:
     from abfcert.learn.runfolder import RunFolder
 
     res: dict[str, Any] = {"system": args.system, "load_average_1min_start": _load()}
+    leaks = None
     stages: dict[str, float] = {}
     pre = presets.full(args.seed, args.workers, system)
     final_sampled = None
@@ -263,9 +328,17 @@ def main() -> None:
         data = args.candidate.read_bytes()
         cand = json.loads(data)
         t = time.perf_counter()
-        final = abfcert.check(data, settings=build_settings(workers=args.workers))
-        stages["final_check"] = round(time.perf_counter() - t, 1)
-        res["candidate"] = str(args.candidate)
+        if args.certificate is None:
+            final = abfcert.check(data, settings=build_settings(workers=args.workers))
+            stages["final_check"] = round(time.perf_counter() - t, 1)
+        else:
+            final = _reuse(args.certificate, data)
+            stages["final_check"] = final.predicate.timings.wall_seconds
+            res["certificate"] = _rel(args.certificate)
+            from abfcert.learn.consistency import Leaks
+
+            leaks = Leaks.from_certificate(final.predicate)
+        res["candidate"] = _rel(args.candidate)
         n_s, n_u = pre.barrier.safe.n_safe, pre.barrier.n_unsafe
     p = final.predicate
     eps = p.epsilon.cells
@@ -301,6 +374,8 @@ def main() -> None:
             "final_check_stages": p.timings.stages,
         }
     )
+    if not pre.instance.hidden and system != "kinematic":
+        res |= _full_state(p, final, args.peak_rss_mb, args.workers)
     sampled_results: list[Any] = []
     if not args.skip_sampled:
         t = time.perf_counter()
@@ -309,7 +384,7 @@ def main() -> None:
     if pre.instance.hidden:
         res |= _partial_observation(pre.instance, cand, p, res.get("sampled"))
     t = time.perf_counter()
-    res["closed_loop"] = _consistency(cand, final.result, args.trajectories, system)
+    res["closed_loop"] = _consistency(cand, final.result, args.trajectories, system, leaks)
     if pre.instance.hidden and sampled_results:
         # the same starts against the sampled estimate's cells: an exit through a cell the
         # estimate calls certified shows where the estimate is wrong
@@ -326,7 +401,7 @@ def main() -> None:
     res["machine"] = (
         f"{platform.machine()}, {os.cpu_count()} cpus, python {platform.python_version()}"
     )
-    res["paper"] = PAPERS[system]
+    res["paper"] = PAPERS["dynamic" if system == "dynamic5" else system]
     _print(res)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=1, allow_nan=False) + "\n")
@@ -390,7 +465,7 @@ def _print(r: dict[str, Any]) -> None:
     def f(x: Any, fmt: str = "{}") -> str:
         return "–" if x is None else fmt.format(x)
 
-    paper = PAPERS[r["system"]]
+    paper = PAPERS["dynamic" if r["system"] == "dynamic-5d" else r["system"]]
 
     rows = [
         ("N_s", paper["N_s"], r["N_s"]),
@@ -408,6 +483,12 @@ def _print(r: dict[str, Any]) -> None:
         f"{'per class certified %':32s} {'':>22s} {json.dumps(r['certified_percent_per_class']):>28s}"
     )
     print(f"{'verdict':32s} {'':>22s} {r['verdict']:>28s}")
+    if "base_grid" in r:
+        print(
+            f"base grid {r['base_grid']}, {r['boundary_cells']} boundary cells, "
+            f"{r['leaves_examined']} leaves ({r['split']} split), check {r['check_seconds']} s, "
+            f"peak RSS {f(r['peak_rss_mb'])} MB"
+        )
     if "sampled" in r:
         s = r["sampled"]
         print(

@@ -26,6 +26,10 @@ SHIPPED = [
 # with these substeps), and the recheck compares their digest with the certificate's.
 REGENERATED = {"baselines/kinematic-mpc/sampled.cert.json": 2}
 
+# Certificates whose whole re-check takes most of an hour (the 5-D grid): a seeded sample of
+# their boundary cells is re-run instead (``verify --recheck-sample``), with every other audit.
+SAMPLE_RECHECKED = {"dynamic-5d/interval.cert.json": 200}
+
 
 def _regenerate(cand: Path, substeps: int, tmp: Path) -> Path:
     from click.testing import CliRunner
@@ -57,6 +61,14 @@ def test_shipped_certificate_rechecks(cert: Path, cand: Path, tmp_path: Path) ->
             pytest.importorskip("cvxpy", reason="the mpc driver needs the learn extra")
             transitions = _regenerate(cand, REGENERATED[key], tmp_path)
         assert transitions.is_file(), f"{cert.name}: no {transitions.name} to recheck it from"
-    rep = verify(cert, candidate=cand, recheck=True, transitions=transitions, workers=2)
+    sample = SAMPLE_RECHECKED.get(str(cert.relative_to(REPO / "certificates")), 0)
+    rep = verify(
+        cert,
+        candidate=cand,
+        recheck=not sample,
+        recheck_sample=sample,
+        transitions=transitions,
+        workers=2,
+    )
     failed = [f"{f.name}: {f.detail}" for f in rep.findings if not f.passed]
     assert not failed, failed

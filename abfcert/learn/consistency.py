@@ -102,6 +102,22 @@ class Leaks:
         unc = (st == UNDECIDED) | (st == VIOLATION)
         return Leaks(c.b_index[unc], c.leak_lo[unc], c.leak_hi[unc])
 
+    @staticmethod
+    def from_certificate(predicate: Any) -> Leaks:
+        """The uncertified base cells of a certificate's decisions, each cell's whole box
+        standing in for its leaves' hull (a coarser, still sound, match: a leaf lies in its
+        cell). For a check too long to repeat beside the closed loop."""
+        from abfcert.check.decisions import decode_decisions
+        from abfcert.check.grid import Grid
+        from abfcert.check.status import UNDECIDED, VIOLATION
+
+        g = predicate.grid
+        grid = Grid.build(list(g.lo), list(g.hi), list(g.cells))
+        st = decode_decisions(predicate.decisions, grid.n_cells)
+        cells = np.nonzero((st == UNDECIDED) | (st == VIOLATION))[0].astype(np.int64)
+        lo, hi = grid.boxes(cells)
+        return Leaks(cells, lo, hi)
+
     def containing(self, x: np.ndarray, tol: np.ndarray) -> np.ndarray:
         inside = np.all((self.lo - tol <= x) & (x <= self.hi + tol), axis=1)
         return self.cells[inside]  # type: ignore[no-any-return]
@@ -224,12 +240,14 @@ def check_consistency(
     dt: float = 0.005,
     mode: str = "worst",
     seed: int = 0,
+    leaks: Leaks | None = None,
 ) -> Consistency:
     """Integrate from ``n`` states in {B ≥ 0}; every exit is located and matched against the
-    uncertified leaves of ``result`` (an :class:`abfcert.check.run.CheckResult`)."""
+    uncertified leaves of ``result`` (an :class:`abfcert.check.run.CheckResult`), or against
+    ``leaks`` when given (e.g. :meth:`Leaks.from_certificate`; ``result`` is then unused)."""
     rng = np.random.default_rng(seed)
     loop = Loop(candidate, instance)
-    leaks = Leaks.from_result(result)
+    leaks = Leaks.from_result(result) if leaks is None else leaks
     x = initial_states(rng, loop, leaks, n)
     tracks = random_tracks(rng, n, instance.kappa) if mode == "random" else None
     tol = 1e-7 * (instance.hi - instance.lo)

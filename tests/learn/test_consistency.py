@@ -56,6 +56,22 @@ def test_the_check_can_fail(
     assert c.exits and not c.consistent
 
 
+def test_a_certificates_decisions_stand_in_for_the_leaves(
+    checked: tuple[dict[str, Any], Any],
+) -> None:
+    """From the signed decisions alone (a check too long to repeat): the uncertified cells
+    are the result's, each leaf inside its cell's box, and the loop stays consistent."""
+    cand, result = checked
+    cert = abfcert.check(cbuild.to_bytes(cand), settings=build_settings(depth=1, workers=1))
+    from_cert, from_leaves = Leaks.from_certificate(cert.predicate), Leaks.from_result(result)
+    assert np.array_equal(from_cert.cells, from_leaves.cells)
+    assert np.all(from_cert.lo <= from_leaves.lo) and np.all(from_leaves.hi <= from_cert.hi)
+    c = check_consistency(
+        cand, None, INSTANCE, n=200, duration=2.0, dt=0.02, mode="worst", seed=1, leaks=from_cert
+    )
+    assert c.exits and c.consistent
+
+
 def test_partial_observation_exits_record_the_hidden_state() -> None:
     """The dynamic loop on full states: starts in {B ≥ 0} with hidden states from H, every exit
     through an uncertified leaf or with the hidden state outside H."""
