@@ -104,6 +104,23 @@ def sampled_check(
         )
 
 
+@dataclass(frozen=True)
+class RefinedEstimate:
+    """ε after refinement, estimated from a sample of the open cells: of each open cell a
+    share ``bad`` stays open (ε's numerator) and a share ``closed_zero`` is certified *with*
+    a proven zero (it joins ε's denominator; a cell certified without a zero does not count in
+    ε, as in the checker's own ε)."""
+
+    bad: float
+    closed_zero: float
+
+    def epsilon(self, uncertified: int, certified_with_zero: int) -> float | None:
+        """ε of a set of cells with these unrefined counts."""
+        num = uncertified * self.bad
+        den = num + certified_with_zero + uncertified * self.closed_zero
+        return None if den == 0 else num / den
+
+
 class QuickChecker:
     """Quick checks of candidates on one fixed grid."""
 
@@ -187,20 +204,24 @@ class QuickChecker:
         unc, certified, eps = p.counts.uncertified, p.counts.certified, p.epsilon.cells
         per_class = {c.dim: c.epsilon for c in p.epsilon.per_class}
         worst, points = p.epsilon.verdict_value, uncertified_points(cert.result)
+        cwz = p.counts.certified_with_zero
         if self.refine_sample and mode == "interval" and unc:
-            share, points = self._refined_sample(cert.result)
-            certified += unc - round(unc * share)  # the sample's share, an estimate
-            unc = round(unc * share)
-
-            def scale(e: float | None) -> float | None:
-                return None if e is None else e * share
-
-            eps, worst = scale(eps), scale(worst)
-            per_class = {k: scale(v) for k, v in per_class.items()}
+            bad, closed_zero, points = self._refined_sample(cert.result)
+            est = RefinedEstimate(bad, closed_zero)
+            certified += unc - round(unc * bad)
+            cwz += round(unc * closed_zero)
+            eps = est.epsilon(unc, p.epsilon.denominator - p.epsilon.numerator)
+            per_class = {
+                c.dim: est.epsilon(c.uncertified, c.denominator - c.uncertified)
+                for c in p.epsilon.per_class
+            }
+            vals = [v for v in per_class.values() if v is not None]
+            worst = max(vals) if vals else eps
+            unc = round(unc * bad)
         return QuickResult(
             boundary=p.counts.boundary,
             certified=certified,
-            certified_with_zero=p.counts.certified_with_zero,
+            certified_with_zero=cwz,
             uncertified=unc,
             epsilon=eps,
             per_class=per_class,
@@ -213,26 +234,29 @@ class QuickChecker:
             mode=mode,
         )
 
-    def _refined_sample(self, result: Any) -> tuple[float, np.ndarray]:
+    def _refined_sample(self, result: Any) -> tuple[float, float, np.ndarray]:
         """Refine a random sample of the uncertified boundary cells: the share still
-        uncertified (it scales the round's ε, an estimate), and the centres of their pending
-        leaves' hulls and any proven witnesses (the counterexamples)."""
+        uncertified, the share certified that holds a proven zero (what the two add to ε's
+        numerator and denominator, per open cell), and the centres of the open cells'
+        pending leaves' hulls and any proven witnesses (the counterexamples)."""
         from abfcert.check.cells import CERTIFIED, refine_cells
         from abfcert.check.run import counterexample_points
         from abfcert.check.sections import boundary_status
         from abfcert.check.settings import Settings
 
         c = result.cells
-        open_ = c.b_index[boundary_status(c) != CERTIFIED]
-        n = min(self.refine_sample, open_.size)
-        pick = np.sort(self._rng.choice(open_, size=n, replace=False))
+        open_rows = np.nonzero(boundary_status(c) != CERTIFIED)[0]
+        n = min(self.refine_sample, open_rows.size)
+        rows = np.sort(self._rng.choice(open_rows, size=n, replace=False))
+        pick = c.b_index[rows]
         s = Settings(split="cyclic", max_leaves_per_cell=self.refine_leaves, workers=1)
         r = refine_cells(result.problem, self.grid, s, pick, self.refine_leaves)
         bad = r.status != CERTIFIED
+        closed_zero = ~bad & c.zero[rows]
         pts = counterexample_points(
             r.leak_lo[bad], r.leak_hi[bad], r.witnesses, result.problem.dim_columns
         )
-        return float(bad.mean()), pts
+        return float(bad.mean()), float(closed_zero.mean()), pts
 
     def __enter__(self) -> QuickChecker:
         return self

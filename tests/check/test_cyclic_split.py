@@ -103,3 +103,26 @@ def test_the_learners_refined_quick_check_finds_the_leak() -> None:
     assert q.epsilon is not None and plain.epsilon is not None and q.epsilon < plain.epsilon
     assert q.counterexamples.shape[0] > 0 and q.counterexamples.shape[1] == n
     assert (q.counterexamples[:, 0] > 1.0 / k - 3.0 / cells).all()
+
+
+def test_the_refined_estimate_is_the_checks_epsilon_when_every_open_cell_is_sampled() -> None:
+    """ε counts the cells with a proven zero or a failure; refinement certifies cells with and
+    without a zero, so the estimate must add only the first kind to the denominator. With every
+    open cell in the sample and the same split and budget it is the full check's ε exactly."""
+    import abfcert
+    from abfcert.api import build_settings
+    from abfcert.learn.quickcheck import QuickChecker
+
+    n, cells, k = 4, 6, 2.0
+    cand = ball(n, cells, k)
+    data, block = to_bytes(cand), cand["barrier"]
+    lo, hi = np.full(n, -1.5), np.full(n, 1.5)
+    qc = QuickChecker(lo, hi, (cells,) * n, workers=1, refine_sample=10_000, refine_leaves=256)
+    q = qc.run(data, block)
+    full = abfcert.check(
+        data, settings=build_settings(split="cyclic", max_leaves_per_cell=256, workers=1)
+    ).predicate
+    assert full.counts.certified > full.counts.certified_with_zero  # both kinds occur
+    assert q.uncertified == full.counts.uncertified
+    assert q.certified_with_zero == full.counts.certified_with_zero
+    assert q.epsilon == pytest.approx(full.epsilon.cells, abs=1e-12)
