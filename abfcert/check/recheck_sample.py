@@ -64,6 +64,14 @@ def recheck_sample(
     if open_rows.size:
         rec = pred.refinement
         budget = st.max_leaves_per_cell if rec is None else rec.leaf_budget_per_cell
+        if not 1 <= budget <= st.max_leaves_per_cell:
+            return [
+                Finding(
+                    "recheck sample: settings",
+                    False,
+                    f"recorded per-cell budget {budget} outside [1, {st.max_leaves_per_cell}]",
+                )
+            ]
         r = refine_cells(p, grid, s, cells[open_rows], budget)
         status[open_rows] = r.status
     full = recorded.copy()

@@ -72,3 +72,14 @@ def test_misuse_is_one_line_and_exit_2(args: list[str], message: str) -> None:
     assert res.exit_code == 2, res.output
     assert message in res.output
     assert "Traceback" not in res.output
+
+
+def test_a_recorded_budget_beyond_the_settings_is_refused() -> None:
+    pred = _predicate(DYN / "interval.cert.json")
+    assert pred.refinement is not None
+    big = pred.settings.max_leaves_per_cell + 1
+    forged = pred.model_copy(
+        update={"refinement": pred.refinement.model_copy(update={"leaf_budget_per_cell": big})}
+    )
+    (found,) = recheck_sample(forged, (DYN / "candidate.json").read_bytes(), 10)
+    assert not found.passed and "budget" in found.detail
