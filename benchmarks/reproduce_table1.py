@@ -233,9 +233,8 @@ def main() -> None:
     if args.certificate is not None and args.candidate is None:
         ap.error("--certificate needs --candidate")
     system = SYSTEMS.get(args.system, args.system)
-    args.policy = args.policy or ROOT / "certificates" / "dynamic" / "policy.json"
-    if args.system == "kinematic":
-        args.policy = ROOT / "certificates" / "kinematic" / "policy.json"
+    policy_row = "kinematic" if system == "kinematic" else "dynamic"  # dynamic-5d: the same policy
+    args.policy = args.policy or ROOT / "certificates" / policy_row / "policy.json"
     args.run_dir = args.run_dir or ROOT / "runs" / f"table1-{args.system}"
     args.out = args.out or RESULTS / f"table1_{args.system.replace('-', '_')}.json"
 

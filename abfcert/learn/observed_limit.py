@@ -37,7 +37,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-import sympy
 
 from abfcert.systems.language import symbol
 from abfcert.systems.models import ModelSpec
@@ -110,8 +109,6 @@ def _observed_rows_read_no_control(model: ModelSpec, obs: Sequence[int]) -> None
                 f"ḋ of {model.states[i]} reads a control: the policy shapes the observed flow "
                 "and this limit does not apply"
             )
-    if not all(isinstance(e, sympy.Expr) for e in exprs):
-        raise ValueError("model equations are not expressions")
 
 
 def flow_images(
