@@ -73,28 +73,35 @@ def _span_needed(rows: list[Any], target: float) -> float | None:
     return None
 
 
+D_EDGES, T_EDGES = np.linspace(-3, 3, 151), np.linspace(-1, 1, 151)
+
+
+def _limits(lo: np.ndarray, hi: np.ndarray, data: bytes) -> tuple[list[Any], Any]:
+    """The rows' limits under H = [lo, hi] and the candidate's zero scan against them."""
+    from abfcert.check.problem import compile_candidate
+    from abfcert.learn import observed_limit as ol
+    from abfcert.learn.instance import DYNAMIC
+    from abfcert.schema import load_candidate
+
+    flow = ol.ObservedFlow.of(DYNAMIC.model(), (0, 1), lo, hi, [-0.02], [0.02])
+    rows = ol.row_limits(flow, (D_EDGES, T_EDGES))
+    p = compile_candidate(load_candidate(data))
+    scan = ol.scan_zeros(p.barrier.points, p.barrier.gradient_points, flow, D_EDGES, rows)
+    return rows, scan
+
+
 def analyse(name: str, lo: np.ndarray, hi: np.ndarray, cand: dict[str, Any]) -> dict[str, Any]:
     import abfcert
     from abfcert.api import build_settings
     from abfcert.check.decisions import decode_decisions
-    from abfcert.check.problem import compile_candidate
     from abfcert.learn import observed_limit as ol
     from abfcert.learn.hiddensearch import with_box
-    from abfcert.learn.instance import DYNAMIC
-    from abfcert.schema import load_candidate
 
     t0 = time.perf_counter()
-    model = DYNAMIC.model()
-    kappa = ([-0.02], [0.02])
-    d_edges, t_edges = np.linspace(-3, 3, 151), np.linspace(-1, 1, 151)
-    rows = ol.row_limits(model, (0, 1), (d_edges, t_edges), lo, hi, *kappa)
+    data = with_box(cand, lo, hi)
+    rows, scan = _limits(lo, hi, data)
     band = [r for r in rows if not r.exits and not r.entries]
     best, best_span = ol.best_share_bound(rows, (-0.2, 0.2))
-    data = with_box(cand, lo, hi)
-    p = compile_candidate(load_candidate(data))
-    scan = ol.scan_zeros(
-        p.barrier.points, p.barrier.gradient_points, model, (0, 1), d_edges, rows, lo, hi, *kappa
-    )
     t1 = time.perf_counter()
     pred = abfcert.check(
         data, settings=build_settings(depth=0, near_boundary_only=True, workers=1)
@@ -130,24 +137,13 @@ def shipped_consistency(cand: dict[str, Any]) -> dict[str, Any]:
     import base64
 
     from abfcert.check.decisions import decode_decisions
-    from abfcert.check.problem import compile_candidate
-    from abfcert.learn import observed_limit as ol
-    from abfcert.learn.instance import DYNAMIC
     from abfcert.schema import certificate as cm
-    from abfcert.schema import load_candidate
 
     env = json.loads((DYN / "interval.cert.json").read_text())
     pred = json.loads(base64.b64decode(env["payload"]))["predicate"]
     status = decode_decisions(cm.Decisions.model_validate(pred["decisions"]), 22_500)
     lo, hi = np.array(cand["hidden"]["lo"]), np.array(cand["hidden"]["hi"])
-    model = DYNAMIC.model()
-    d_edges, t_edges = np.linspace(-3, 3, 151), np.linspace(-1, 1, 151)
-    rows = ol.row_limits(model, (0, 1), (d_edges, t_edges), lo, hi, [-0.02], [0.02])
-    p = compile_candidate(load_candidate((DYN / "candidate.json").read_bytes()))
-    scan = ol.scan_zeros(
-        p.barrier.points, p.barrier.gradient_points, model, (0, 1), d_edges, rows, lo, hi,
-        [-0.02], [0.02],
-    )  # fmt: skip
+    _, scan = _limits(lo, hi, (DYN / "candidate.json").read_bytes())
     return {
         "certificate": "certificates/dynamic/interval.cert.json",
         "depth": pred["settings"]["depth"],

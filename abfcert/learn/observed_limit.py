@@ -34,6 +34,7 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -100,50 +101,71 @@ def _arc_slope(arc: tuple[float, float] | None) -> float:
     return max(abs(math.tan(a)), abs(math.tan(b)))
 
 
-def _observed_rows_read_no_control(model: ModelSpec, obs: Sequence[int]) -> None:
-    exprs = model.substituted_exprs()
-    controls = {symbol(c) for c in model.controls}
-    for i in obs:
-        if exprs[i].free_symbols & controls:
-            raise ValueError(
-                f"ḋ of {model.states[i]} reads a control: the policy shapes the observed flow "
-                "and this limit does not apply"
-            )
+def _floats(v: Sequence[float]) -> tuple[float, ...]:
+    return tuple(float(x) for x in v)
 
 
-def flow_images(
-    model: ModelSpec,
-    obs: Sequence[int],
-    points: F64,
-    hidden_lo: Sequence[float],
-    hidden_hi: Sequence[float],
-    w_lo: Sequence[float],
-    w_hi: Sequence[float],
-) -> F64:
-    """f_o at every observed point (N × 2) for every vertex of H × W: shape (N, V, 2)."""
-    _observed_rows_read_no_control(model, obs)
-    hidden = [i for i in range(len(model.states)) if i not in obs]
-    verts = np.array(list(itertools.product(*zip(hidden_lo, hidden_hi, strict=True))))
-    wv = np.array(list(itertools.product(*zip(w_lo, w_hi, strict=True))))
-    hv = np.array([np.concatenate([h, w]) for h in verts for w in wv])
-    n, v = points.shape[0], hv.shape[0]
-    x = np.zeros((n * v, len(model.states)))
-    x[:, list(obs)] = np.repeat(points, v, axis=0)
-    x[:, hidden] = np.tile(hv[:, : len(hidden)], (n, 1))
-    w = np.tile(hv[:, len(hidden) :], (n, 1))
-    u = np.zeros((1, len(model.controls)))  # read by no observed row (checked above)
-    f = rhs(model)(x, u, w)[:, list(obs)]
-    return f.reshape(n, v, len(obs))
+@dataclass(frozen=True)
+class ObservedFlow:
+    """The observed rows of f at the vertices of H × W (genuine members of F(o)), for a model
+    whose observed rows read no control (checked once, at construction)."""
+
+    model: ModelSpec
+    obs: tuple[int, int]
+    hidden_lo: tuple[float, ...]
+    hidden_hi: tuple[float, ...]
+    w_lo: tuple[float, ...]
+    w_hi: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        exprs = self.model.substituted_exprs()
+        controls = {symbol(c) for c in self.model.controls}
+        for i in self.obs:
+            if exprs[i].free_symbols & controls:
+                raise ValueError(
+                    f"ḋ of {self.model.states[i]} reads a control: the policy shapes the "
+                    "observed flow and this limit does not apply"
+                )
+
+    @staticmethod
+    def of(
+        model: ModelSpec,
+        obs: tuple[int, int],
+        hidden_lo: Sequence[float],
+        hidden_hi: Sequence[float],
+        w_lo: Sequence[float],
+        w_hi: Sequence[float],
+    ) -> ObservedFlow:
+        return ObservedFlow(
+            model, obs, _floats(hidden_lo), _floats(hidden_hi), _floats(w_lo), _floats(w_hi)
+        )
+
+    def images(self, points: F64) -> F64:
+        """f_o at every observed point (N × 2) for every vertex of H × W: shape (N, V, 2)."""
+        n_states = len(self.model.states)
+        hidden = [i for i in range(n_states) if i not in self.obs]
+        corners = itertools.product(
+            *zip(self.hidden_lo, self.hidden_hi, strict=True),
+            *zip(self.w_lo, self.w_hi, strict=True),
+        )
+        hv = np.array(list(corners))
+        n, v = points.shape[0], hv.shape[0]
+        x = np.zeros((n * v, n_states))
+        x[:, list(self.obs)] = np.repeat(points, v, axis=0)
+        x[:, hidden] = np.tile(hv[:, : len(hidden)], (n, 1))
+        w = np.tile(hv[:, len(hidden) :], (n, 1))
+        u = np.zeros((1, len(self.model.controls)))  # read by no observed row
+        f = self._rhs(x, u, w)[:, list(self.obs)]
+        return f.reshape(n, v, len(self.obs))
+
+    @cached_property
+    def _rhs(self) -> Callable[[F64, F64, F64], F64]:
+        return rhs(self.model)
 
 
 def row_limits(
-    model: ModelSpec,
-    obs: tuple[int, int],
+    flow: ObservedFlow,
     edges: tuple[F64, F64],
-    hidden_lo: Sequence[float],
-    hidden_hi: Sequence[float],
-    w_lo: Sequence[float],
-    w_hi: Sequence[float],
     per_row: int = 9,
     d_samples: int = 25,
 ) -> list[RowLimit]:
@@ -156,7 +178,7 @@ def row_limits(
     for lo, hi in itertools.pairwise(t_edges):
         ts = np.linspace(lo, hi, per_row)
         pts = np.array([(d, t) for t in ts for d in ds])
-        f = flow_images(model, obs, pts, hidden_lo, hidden_hi, w_lo, w_hi)
+        f = flow.images(pts)
         arcs = [admissible_arc(f[k]) for k in range(pts.shape[0])]
         slope = max(_arc_slope(a) for a in arcs)
         good = 0 if slope == 0 else _cells_touched(slope * float(hi - lo) / dd)
@@ -223,14 +245,9 @@ class ZeroScan:
 def scan_zeros(
     value: Callable[[F64], F64],
     gradient: Callable[[F64], F64],
-    model: ModelSpec,
-    obs: tuple[int, int],
+    flow: ObservedFlow,
     d_edges: F64,
     rows: Sequence[RowLimit],
-    hidden_lo: Sequence[float],
-    hidden_hi: Sequence[float],
-    w_lo: Sequence[float],
-    w_hi: Sequence[float],
     lines_per_row: int = 3,
     d_samples: int = 6001,
 ) -> ZeroScan:
@@ -250,7 +267,7 @@ def scan_zeros(
             d0 = ds[k] - b[k] * (ds[k + 1] - ds[k]) / (b[k + 1] - b[k])
             pts = np.stack([d0, np.full_like(d0, t)], axis=1)
             g = gradient(pts)
-            f = flow_images(model, obs, pts, hidden_lo, hidden_hi, w_lo, w_hi)
+            f = flow.images(pts)
             i_d = np.clip(np.searchsorted(d_edges, d0, side="right") - 1, 0, len(d_edges) - 2)
             for n in range(pts.shape[0]):
                 ok = bool(np.all(f[n] @ g[n] > 0))

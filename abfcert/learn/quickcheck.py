@@ -208,9 +208,9 @@ class QuickChecker:
         if self.refine_sample and mode == "interval" and unc:
             bad, closed_zero, points = self._refined_sample(cert.result)
             est = RefinedEstimate(bad, closed_zero)
+            eps = est.epsilon(unc, cwz)
             certified += unc - round(unc * bad)
             cwz += round(unc * closed_zero)
-            eps = est.epsilon(unc, p.epsilon.denominator - p.epsilon.numerator)
             per_class = {
                 c.dim: est.epsilon(c.uncertified, c.denominator - c.uncertified)
                 for c in p.epsilon.per_class

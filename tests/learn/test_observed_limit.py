@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 D_EDGES, T_EDGES = np.linspace(-3, 3, 151), np.linspace(-1, 1, 151)
 H0 = ([9.0, -0.2, -0.1], [11.0, 0.2, 0.1])  # the initial hidden box
 KAPPA = ([-0.02], [0.02])
+FLOW_H0 = ol.ObservedFlow.of(DYNAMIC.model(), (0, 1), *H0, *KAPPA)
 
 vectors = st.lists(
     st.tuples(st.floats(-10, 10), st.floats(-10, 10)).filter(lambda v: math.hypot(*v) > 1e-3),
@@ -56,7 +57,7 @@ def test_opposite_flows_leave_no_direction() -> None:
 
 @pytest.fixture(scope="module")
 def rows_h0() -> list[ol.RowLimit]:
-    return ol.row_limits(DYNAMIC.model(), (0, 1), (D_EDGES, T_EDGES), *H0, *KAPPA)
+    return ol.row_limits(FLOW_H0, (D_EDGES, T_EDGES))
 
 
 def test_the_lemma_rows_with_the_initial_hidden_box(rows_h0: list[ol.RowLimit]) -> None:
@@ -75,9 +76,8 @@ def test_the_lemma_rows_with_the_initial_hidden_box(rows_h0: list[ol.RowLimit]) 
 
 
 def test_a_larger_box_never_raises_the_bound(rows_h0: list[ol.RowLimit]) -> None:
-    big = ol.row_limits(
-        DYNAMIC.model(), (0, 1), (D_EDGES, T_EDGES), [8.5, -1, -0.5], [11.5, 1, 0.5], *KAPPA
-    )
+    wide = ol.ObservedFlow.of(DYNAMIC.model(), (0, 1), [8.5, -1, -0.5], [11.5, 1, 0.5], *KAPPA)
+    big = ol.row_limits(wide, (D_EDGES, T_EDGES))
     for s in (0.3, 0.6, 0.99):
         assert ol.share_bound(big, (-s, s)) <= ol.share_bound(rows_h0, (-s, s))
     best, span = ol.best_share_bound(rows_h0, (-0.2, 0.2))
@@ -87,7 +87,7 @@ def test_a_larger_box_never_raises_the_bound(rows_h0: list[ol.RowLimit]) -> None
 
 def test_a_policy_that_steers_the_observed_flow_is_refused() -> None:
     with pytest.raises(ValueError, match="reads a control"):
-        ol.flow_images(KINEMATIC.model(), (0, 1), np.zeros((1, 2)), [30.0], [30.0], *KAPPA)
+        ol.ObservedFlow.of(KINEMATIC.model(), (0, 1), [30.0], [30.0], *KAPPA)
 
 
 @pytest.mark.slow
@@ -111,10 +111,7 @@ def test_the_checker_never_certifies_what_the_lemma_forbids(rows_h0: list[ol.Row
     assert pred.counts.certified_with_zero > 50  # the test has teeth: the checker certifies
 
     p = compile_candidate(load_candidate(data))
-    scan = ol.scan_zeros(
-        p.barrier.points, p.barrier.gradient_points, DYNAMIC.model(), (0, 1), D_EDGES, rows_h0,
-        *H0, *KAPPA,
-    )  # fmt: skip
+    scan = ol.scan_zeros(p.barrier.points, p.barrier.gradient_points, FLOW_H0, D_EDGES, rows_h0)
     forbidden = np.concatenate([scan.exit_cells, scan.entry_cells])
     assert forbidden.shape[0] > 100
     assert not any(status[i, j] == CERTIFIED for i, j in forbidden)
