@@ -18,6 +18,15 @@ candidate declares the hidden box H chosen from the recorded states near its {B 
 observation are taken from each vertex of a fixed box H instead of the synthesized hidden
 state, so the finite-difference Lie term is trained against the worst case over H (what the
 interval mode proves) rather than the paper's nearest neighbour.
+
+Two levers for the sampled estimate under partial observation, beyond the paper: the recorded
+states for the synthesis may leave out the first ``synthesis_skip`` steps of each rollout
+(their hidden states are the box's draws, which the closed loop has not yet made consistent
+with the observation: a car at a large heading error with r ≈ 0 has not begun to turn back);
+and with ``lie_band`` the Lie term is charged on observations spread over the whole domain,
+wherever they lie near the current {B = 0} and whatever their label (``barrier.py``), at the
+hidden states the sampled mode will synthesize there, so that the zero level is shaped to the
+synthesized flow rather than only to the safe data.
 """
 
 from __future__ import annotations
@@ -76,11 +85,18 @@ class BarrierConfig:
     lie_over_hidden: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # a fixed H
     full_states_limit: int = 20_000
     lie_on_counterexamples: bool = False  # the Lie term on every counterexample (barrier.py)
+    # the Lie term near {B = 0} (barrier.py): this many observations drawn uniformly over the
+    # domain with synthesized hidden states, charged where |B| < lie_band_width
+    lie_band: int = 0
+    lie_band_width: float = 0.1
+    lie_band_weight: float = 1.0
+    lie_band_margin: float = 0.5
     # more recorded full states for the synthesis (not safe states): non-failing rollouts
     # from this box, every ``safe.stride`` steps, thinned to ``synthesis_per_bin`` per bin
     synthesis_rollouts: int = 0
     synthesis_init: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     synthesis_per_bin: int = 2
+    synthesis_skip: int = 0  # steps left out at the start of each (their hidden states unsettled)
     trajectories: int = 0  # closed-loop rollouts from the initial set recorded in the candidate
     # the loop as deployed: every check of the rounds (and the final one) certifies it
     hold_dt: float | None = None  # the control held over each period (sample-and-hold)
@@ -130,9 +146,14 @@ _PARTIAL_FIELDS = (
     "lie_over_hidden",
     "full_states_limit",
     "lie_on_counterexamples",
+    "lie_band",
+    "lie_band_width",
+    "lie_band_weight",
+    "lie_band_margin",
     "synthesis_rollouts",
     "synthesis_init",
     "synthesis_per_bin",
+    "synthesis_skip",
     "trajectories",
 )
 _DEPLOYED_FIELDS = ("hold_dt", "precision")
@@ -237,7 +258,7 @@ def prepare_data(
             init_low=cfg.synthesis_init[0],
             init_high=cfg.synthesis_init[1],
         )
-        extra, _ = safe_states(rng, instance, pol, wide)
+        extra, _ = safe_states(rng, instance, pol, wide, skip=cfg.synthesis_skip)
         recorded = np.concatenate([xs, extra])
     t3 = time.perf_counter()
     stats |= {
@@ -446,6 +467,13 @@ def run_barrier(
             return observed_successors(instance, pol, full, over)
 
         trajectories = _trajectories(cfg, instance, pol, _label(block))
+    if cfg.lie_band:
+        band = np.random.default_rng([cfg.seed, 1]).uniform(
+            instance.lo, instance.hi, size=(cfg.lie_band, instance.lo.size)
+        )
+        ts = replace(
+            ts, band=band, band_successors=successors_of(synth.full(band), cfg.lie_over_hidden)
+        )
     prov = {
         "command": command,
         "seeds": {"barrier": cfg.seed},
@@ -489,7 +517,18 @@ def run_barrier(
         for r in range(start, cfg.max_rounds + 1):
             t0 = time.perf_counter()
             steps, lr = (cfg.first_steps, cfg.lr) if r == 0 else (cfg.round_steps, cfg.round_lr)
-            loss = train(net, ts, cfg.weights, steps, lr, batch=cfg.batch, seed=cfg.seed + r)
+            loss = train(
+                net,
+                ts,
+                cfg.weights,
+                steps,
+                lr,
+                batch=cfg.batch,
+                seed=cfg.seed + r,
+                band_width=cfg.lie_band_width if cfg.lie_band else 0.0,
+                band_weight=cfg.lie_band_weight,
+                band_margin=cfg.lie_band_margin,
+            )
             t1 = time.perf_counter()
             bblock = barrier_block(net, instance.dims)
             cand, hidden_info = builder.build(bblock)

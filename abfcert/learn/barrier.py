@@ -20,6 +20,14 @@ observations whose zero level lies outside the recorded data, kNN labels every c
 unsafe, and the paper's loss then never asks for L_f B > 0 where it is checked):
 ``w_l mean_b φ(m_l − L̂B(x_b))`` — without the γB of the safe term, which would reward raising
 B on states labelled unsafe.
+
+Optionally (``band`` states spread over the whole domain, with their successors) the Lie term
+is charged on those that lie near the current zero level, ``|B(x_b)| < w_band`` (the set
+re-read at every step, B detached), whatever their label: the condition where the check asks
+for it, L̂B > 0 on {B = 0}, at the synthesized hidden states the sampled mode will use:
+``w_b Σ_b 1[|B| < w_band] φ(m_b − L̂B(x_b)) / max(1, Σ_b 1[|B| < w_band])``, the batches
+drawn from the band states with |B| < 4 w_band when training starts (a round moves the
+level by less than that).
 """
 
 from __future__ import annotations
@@ -74,6 +82,8 @@ class TrainingSet:
     dt: float
     boundary: np.ndarray | None = None  # states charged the Lie term only (see above)
     boundary_successors: np.ndarray | None = None
+    band: np.ndarray | None = None  # states charged the Lie term near {B = 0} (see above)
+    band_successors: np.ndarray | None = None
 
     def add(
         self,
@@ -95,6 +105,8 @@ class TrainingSet:
             self.dt,
             b,
             bs,
+            self.band,
+            self.band_successors,
         )
 
 
@@ -118,10 +130,21 @@ def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]
         b_b = net(data["boundary"])
         lie_b = ((net(data["boundary_successors"]) - b_b[:, None]) / data["dt"]).min(dim=1).values
         terms["boundary_lie"] = w.w_l * relu(w.m_l - lie_b).mean()
+    if "band" in data:
+        b_n = net(data["band"])
+        near = (b_n.detach().abs() < data["band_width"]).float()
+        lie_n = ((net(data["band_successors"]) - b_n[:, None]) / data["dt"]).min(dim=1).values
+        terms["band_lie"] = (
+            data["band_weight"]
+            * (near * relu(data["band_margin"] - lie_n)).sum()
+            / near.sum().clamp(min=1.0)
+        )
     return terms
 
 
-def to_tensors(ts: TrainingSet) -> dict[str, Any]:
+def to_tensors(
+    ts: TrainingSet, band_width: float = 0.0, band_weight: float = 1.0, band_margin: float = 0.5
+) -> dict[str, Any]:
     import torch
 
     out = {
@@ -134,10 +157,18 @@ def to_tensors(ts: TrainingSet) -> dict[str, Any]:
         assert ts.boundary_successors is not None
         out["boundary"] = torch.tensor(ts.boundary, dtype=torch.float32)
         out["boundary_successors"] = torch.tensor(ts.boundary_successors, dtype=torch.float32)
+    if ts.band is not None and ts.band.shape[0] and band_width > 0:
+        assert ts.band_successors is not None
+        out["band"] = torch.tensor(ts.band, dtype=torch.float32)
+        out["band_successors"] = torch.tensor(ts.band_successors, dtype=torch.float32)
+        out["band_width"], out["band_weight"] = band_width, band_weight
+        out["band_margin"] = band_margin
     return out
 
 
-def _take(data: dict[str, Any], i_s: Any, i_u: Any, i_b: Any = None) -> dict[str, Any]:
+def _take(
+    data: dict[str, Any], i_s: Any, i_u: Any, i_b: Any = None, i_n: Any = None
+) -> dict[str, Any]:
     out = {
         "safe": data["safe"][i_s],
         "successors": data["successors"][i_s],
@@ -147,6 +178,11 @@ def _take(data: dict[str, Any], i_s: Any, i_u: Any, i_b: Any = None) -> dict[str
     if i_b is not None:
         out["boundary"] = data["boundary"][i_b]
         out["boundary_successors"] = data["boundary_successors"][i_b]
+    if i_n is not None:
+        out["band"] = data["band"][i_n]
+        out["band_successors"] = data["band_successors"][i_n]
+        for k in ("band_width", "band_weight", "band_margin"):
+            out[k] = data[k]
     return out
 
 
@@ -160,17 +196,26 @@ def train(
     batch: int = 2048,
     seed: int = 0,
     on_step: Any = None,
+    band_width: float = 0.0,
+    band_weight: float = 1.0,
+    band_margin: float = 0.5,
 ) -> dict[str, float]:
     """Adam on loss (5) over random mini-batches of ``batch`` safe and ``batch`` unsafe states
     (the full set when smaller); warm start: ``net`` continues from its weights."""
     import torch
 
     torch.set_num_threads(1)
-    data = to_tensors(ts)
+    data = to_tensors(ts, band_width, band_weight, band_margin)
     gen = torch.Generator().manual_seed(seed)
     n_s, n_u = data["safe"].shape[0], data["unsafe"].shape[0]
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     last: dict[str, float] = {}
+    pool_n = None
+    if "band" in data:  # the batches come from the band states near the zero level now
+        with torch.no_grad():
+            pool_n = torch.nonzero(net(data["band"]).abs() < 4 * data["band_width"])[:, 0]
+        if pool_n.numel() == 0:
+            pool_n = torch.arange(data["band"].shape[0])
     for i in range(steps):
         i_s = torch.randint(n_s, (min(batch, n_s),), generator=gen)
         i_u = torch.randint(n_u, (min(batch, n_u),), generator=gen)
@@ -178,8 +223,13 @@ def train(
         if "boundary" in data:
             n_b = data["boundary"].shape[0]
             i_b = torch.randint(n_b, (min(batch, n_b),), generator=gen)
+        i_n = None
+        if pool_n is not None:
+            i_n = pool_n[
+                torch.randint(pool_n.numel(), (min(batch, pool_n.numel()),), generator=gen)
+            ]
         opt.zero_grad()
-        terms = loss_terms(net, _take(data, i_s, i_u, i_b), w)
+        terms = loss_terms(net, _take(data, i_s, i_u, i_b, i_n), w)
         total = sum(terms.values())
         total.backward()  # type: ignore[union-attr]
         opt.step()

@@ -39,14 +39,19 @@ class SafeConfig:
 
 
 def safe_states(
-    rng: np.random.Generator, instance: Instance, policy: Policy, cfg: SafeConfig
+    rng: np.random.Generator,
+    instance: Instance,
+    policy: Policy,
+    cfg: SafeConfig,
+    skip: int = 0,
 ) -> tuple[np.ndarray, dict[str, float]]:
-    """``N_s`` full states visited by non-failing rollouts from uniform initial states."""
+    """``N_s`` full states visited by non-failing rollouts from uniform initial states (the
+    first ``skip`` steps of each rollout left out)."""
     n = cfg.trajectories
     x0 = rng.uniform(cfg.init_low, cfg.init_high, size=(n, instance.n_states))
     r = rollout(instance, policy, x0, cfg.steps, tracks=random_tracks(rng, n, instance.kappa))
     ok = ~r.failed
-    pool = r.states[:: cfg.stride][:, ok].reshape(-1, instance.n_states)
+    pool = r.states[skip :: cfg.stride][:, ok].reshape(-1, instance.n_states)
     if pool.shape[0] == 0:
         raise InputError(
             f"every one of {n} safe-state rollouts failed: the policy does not keep the car on the road"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -75,3 +77,33 @@ def test_screen_gradient_matches_autograd() -> None:
     xt = torch.tensor(x, dtype=torch.float32, requires_grad=True)
     net(xt).sum().backward()
     assert np.allclose(g, xt.grad.numpy(), rtol=1e-4, atol=1e-5)
+
+
+def test_band_term_charges_only_states_near_the_zero_level() -> None:
+    """The band's Lie term reads only states with |B| < w_band, whatever their label, with
+    its own margin, averaged over those states."""
+    net = Affine(1.0)  # zero level at d_e = 1
+    safe = np.array([[0.0, 0.0, 30.0]])
+    succ = np.stack([safe - [0.01, 0, 0]] * 2, axis=1)
+    unsafe = np.array([[2.0, 0.0, 30.0]])
+    band = np.array([[0.99, 0.0, 30.0], [1.02, 0.0, 30.0], [0.0, 0.0, 30.0], [2.0, 0.0, 30.0]])
+    # near the level: one moves outward (L = −1), one inward (L = +2); the far ones move out
+    step = np.array([[0.01, 0, 0], [-0.02, 0, 0], [0.05, 0, 0], [0.05, 0, 0]])
+    band_succ = np.stack([band + step, band + step / 2], axis=1)
+    ts = replace(TrainingSet(safe, succ, unsafe, 0.01), band=band, band_successors=band_succ)
+    w = LossWeights(m_l=0.5, l2=0.0)
+    t = loss_terms(net, to_tensors(ts, band_width=0.05, band_weight=2.0, band_margin=1.5), w)
+    # worst successor: L = −1 and +1 (the half step of the inward one); charged 2.5 and 0.5
+    assert float(t["band_lie"]) == pytest.approx(2.0 * (2.5 + 0.5) / 2, abs=1e-5)
+    assert "band_lie" not in loss_terms(net, to_tensors(ts), w)  # off without a width
+
+
+def test_band_states_survive_adding_round_data() -> None:
+    band = np.zeros((3, 3))
+    ts = replace(
+        TrainingSet(np.zeros((1, 3)), np.zeros((1, 2, 3)), np.ones((1, 3)), 0.01),
+        band=band,
+        band_successors=np.zeros((3, 2, 3)),
+    )
+    out = ts.add(np.zeros((2, 3)), np.zeros((2, 2, 3)), np.ones((2, 3)))
+    assert out.band is band and out.safe.shape[0] == 3

@@ -34,8 +34,10 @@ pytestmark = [pytest.mark.learn, pytest.mark.slow]
 def toy_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[BarrierRun, RunFolder]:
     pre = presets.toy(seed=1, system="dynamic")
     run = RunFolder(tmp_path_factory.mktemp("dyn") / "run")
+    # the full row's levers on the estimate: settled recorded states, the Lie term on a band
+    cfg = replace(pre.barrier, synthesis_skip=20, lie_band=3000, lie_band_width=0.05)
     res = run_barrier(
-        pre.barrier,
+        cfg,
         dynamic_linear_controller(),
         run,
         instance=pre.instance,
@@ -71,6 +73,7 @@ def test_rounds_log_the_hidden_box_and_both_final_checks_ran(
     res, run = toy_run
     for e in run.rounds():
         assert e["loop_check"] == "sampled" and len(e["hidden_box"]["lo"]) == 3
+        assert e["loss"]["band_lie"] >= 0.0  # the band's Lie term was trained
     assert res.final_sampled is not None and res.final is not None
     s, i = res.final_sampled.predicate, res.final.predicate
     assert s.settings.mode == "sampled" and s.verdict.evidence == "estimated"

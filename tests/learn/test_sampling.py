@@ -69,3 +69,27 @@ def test_barrier_stage_refuses_a_policy_that_cannot_close_in_v(tmp_path: object)
             instance=pre.instance,
             show_progress=False,
         )
+
+
+def test_skip_leaves_out_the_start_of_every_rollout() -> None:
+    """With ``skip`` no state of a rollout's first steps is kept: the initial states (drawn
+    in a box, not reached) are not among them, the later ones are."""
+    pol = controller(linear_controller())
+    cfg = SafeConfig(
+        n_safe=10**6,
+        trajectories=20,
+        steps=40,
+        stride=1,
+        per_bin=10**6,
+        init_low=(-0.5, -0.1, 29),
+        init_high=(0.5, 0.1, 31),
+    )
+    x0 = np.random.default_rng(3).uniform(cfg.init_low, cfg.init_high, size=(20, 3))
+    every, _ = safe_states(np.random.default_rng(3), KINEMATIC, pol, cfg)
+    later, _ = safe_states(np.random.default_rng(3), KINEMATIC, pol, cfg, skip=10)
+
+    def has(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return (np.abs(a[:, None, :] - b[None, :, :]).max(axis=2) == 0).any(axis=1)
+
+    assert has(x0, every).all() and not has(x0, later).any()
+    assert later.shape[0] == 20 * 31 and every.shape[0] == 20 * 41
