@@ -413,7 +413,8 @@ def verify(
     cand = read_bytes(candidate, what="candidate") if candidate else None
     key = attest.load_public_key(pubkey) if pubkey else None
     if (recheck or recheck_sample) and cand is None:
-        raise InputError("--recheck needs --candidate")
+        flag = "--recheck" if recheck else "--recheck-sample"
+        raise InputError(f"{flag} needs --candidate")
     trans = read_bytes(transitions, what="transitions") if transitions else None
     with progress_bar(err if recheck else None, "re-checking cells") as cb:
         rep = verify_certificate(

@@ -60,7 +60,7 @@ def test_the_sample_is_seeded_and_drawn_from_boundary_cells_only() -> None:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--recheck-sample", "5"], "needs --candidate"),
+        (["--recheck-sample", "5"], "--recheck-sample needs --candidate"),
         (["--recheck", "--recheck-sample", "5", "--candidate", "C"], "choose one"),
         (["--recheck-sample", "5", "--candidate", "C", "--sampled"], "sampled-mode"),
     ],
