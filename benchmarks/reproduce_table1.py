@@ -161,7 +161,12 @@ def _sampled(data: bytes, workers: int, keep: list[Any] | None = None) -> dict[s
 
 
 def _consistency(
-    cand: dict[str, Any], result: Any, n: int, system: str = "kinematic", leaks: Any = None
+    cand: dict[str, Any],
+    result: Any,
+    n: int,
+    system: str = "kinematic",
+    leaks: Any = None,
+    starts: str = "drawn",
 ) -> dict[str, Any]:
     from abfcert.learn.consistency import check_consistency
     from abfcert.learn.instance import INSTANCES
@@ -170,7 +175,15 @@ def _consistency(
     for mode in ("worst", "random"):
         t = time.perf_counter()
         c = check_consistency(
-            cand, result, INSTANCES[system], n=n, duration=5.0, dt=0.005, mode=mode, leaks=leaks
+            cand,
+            result,
+            INSTANCES[system],
+            n=n,
+            duration=5.0,
+            dt=0.005,
+            mode=mode,
+            leaks=leaks,
+            starts=starts,
         )
         s = c.summary()
         s["seconds"] = round(time.perf_counter() - t, 1)
@@ -390,6 +403,11 @@ def main() -> None:
         res["closed_loop_vs_sampled"] = _consistency(
             cand, sampled_results[0], args.trajectories, system
         )
+        # starts at recorded full states (hidden states the loop produced, not drawn from H):
+        # what the estimate's premise, the nearest recorded hidden state, speaks about
+        res["closed_loop_recorded_starts_vs_sampled"] = _consistency(
+            cand, sampled_results[0], args.trajectories, system, starts="recorded"
+        )
     stages["closed_loop"] = round(time.perf_counter() - t, 1)
     _ = final_sampled
     res["stage_seconds"] = stages
@@ -514,7 +532,11 @@ def _print(r: dict[str, Any]) -> None:
         f"{'held-out safe states in B ≥ 0 %':32s} {'':>22s} {f(r['safe_holdout_inside_percent']):>28s}"
     )
     print(f"{'volume share of B ≥ 0':32s} {'':>22s} {f(r['safe_set_volume_share'], '{:.4f}'):>28s}")
-    for key, what in (("closed_loop", "interval"), ("closed_loop_vs_sampled", "sampled")):
+    for key, what in (
+        ("closed_loop", "interval"),
+        ("closed_loop_vs_sampled", "sampled"),
+        ("closed_loop_recorded_starts_vs_sampled", "sampled, recorded starts"),
+    ):
         for mode, c in r.get(key, {}).items():
             print(
                 f"closed loop ({mode} κ, against the {what} cells): {c['trajectories']} trajectories, "

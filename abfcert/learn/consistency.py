@@ -221,6 +221,24 @@ def initial_states(rng: np.random.Generator, loop: Loop, leaks: Leaks, n: int) -
     return _with_hidden(rng, loop, out)
 
 
+def recorded_starts(
+    rng: np.random.Generator, loop: Loop, candidate: dict[str, Any], n: int
+) -> np.ndarray:
+    """``n`` of the candidate's recorded full states with B ≥ 0, drawn uniformly (without
+    replacement), half of them from those nearest the zero level (the lowest B)."""
+    fs = candidate["samples"]["full_states"]
+    order = [fs["dims"].index(s) for s in loop.instance.states]
+    x = np.array(fs["points"], dtype=np.float64)[:, order]
+    b = loop.b(x)
+    pool = np.nonzero(b >= 0)[0]
+    if pool.size < n:
+        raise RuntimeError(f"only {pool.size} recorded states lie in {{B ≥ 0}}, {n} wanted")
+    low = pool[np.argsort(b[pool])[: max(n, pool.size // 10)]]  # the tenth nearest the level
+    near = rng.choice(low, size=n // 2, replace=False)
+    rest = rng.choice(np.setdiff1d(pool, near), size=n - near.size, replace=False)
+    return x[np.concatenate([near, rest])]  # type: ignore[no-any-return]
+
+
 def _as_full(loop: Loop, obs: np.ndarray) -> np.ndarray:
     """Observations placed in full-state rows (B reads only the observed columns)."""
     if not loop.instance.hidden:
@@ -241,14 +259,19 @@ def check_consistency(
     mode: str = "worst",
     seed: int = 0,
     leaks: Leaks | None = None,
+    starts: str = "drawn",
 ) -> Consistency:
     """Integrate from ``n`` states in {B ≥ 0}; every exit is located and matched against the
     uncertified leaves of ``result`` (an :class:`abfcert.check.run.CheckResult`), or against
-    ``leaks`` when given (e.g. :meth:`Leaks.from_certificate`; ``result`` is then unused)."""
+    ``leaks`` when given (e.g. :meth:`Leaks.from_certificate`; ``result`` is then unused).
+    ``starts``: ``drawn`` (:func:`initial_states`: hidden states uniform in H) or
+    ``recorded`` (:func:`recorded_starts`: the candidate's recorded full states, whose hidden
+    states the closed loop produced)."""
     rng = np.random.default_rng(seed)
     loop = Loop(candidate, instance)
     leaks = Leaks.from_result(result) if leaks is None else leaks
-    x = initial_states(rng, loop, leaks, n)
+    drawn = starts != "recorded"
+    x = initial_states(rng, loop, leaks, n) if drawn else recorded_starts(rng, loop, candidate, n)
     tracks = random_tracks(rng, n, instance.kappa) if mode == "random" else None
     tol = 1e-7 * (instance.hi - instance.lo)
     s = np.zeros(n)

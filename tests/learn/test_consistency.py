@@ -13,7 +13,7 @@ pytest.importorskip("sklearn")
 import abfcert
 from abfcert.api import build_settings
 from abfcert.learn import candidate as cbuild
-from abfcert.learn.consistency import Leaks, check_consistency
+from abfcert.learn.consistency import Leaks, Loop, check_consistency, recorded_starts
 
 from .helpers import box_barrier, linear_controller, small_instance
 
@@ -96,12 +96,38 @@ def test_partial_observation_exits_record_the_hidden_state() -> None:
         "bias": [0.5 - 0.5 * len(keep)],
         "activation": "identity",
     }
+    rng = np.random.default_rng(4)
+    recorded = rng.uniform([-2.5, -0.8, 9.0, -0.3, -0.2], [2.5, 0.8, 11.0, 0.3, 0.2], (3000, 5))
     cand = cbuild.build(
         inst,
         dynamic_linear_controller(),
         barrier,
         hidden=([9.0, -0.3, -0.2], [11.0, 0.3, 0.2]),
+        full_states=recorded,
     )
+    # starts at recorded states: rows of the recorded set, in {B ≥ 0}, half nearest the level
+    loop = Loop(cand, inst)
+    x = recorded_starts(np.random.default_rng(0), loop, cand, 100)
+    rows = {tuple(r) for r in np.array(cand["samples"]["full_states"]["points"])}
+    assert x.shape == (100, 5) and all(tuple(r) in rows for r in x)
+    b, b_all = loop.b(x), loop.b(recorded)
+    assert b.min() >= 0 and np.array_equal(
+        x, recorded_starts(np.random.default_rng(0), loop, cand, 100)
+    )
+    assert np.median(b[:50]) < np.quantile(b_all[b_all >= 0], 0.1) < np.median(b[50:])
+    rec = check_consistency(
+        cand,
+        None,
+        inst,
+        n=100,
+        duration=0.5,
+        dt=0.02,
+        leaks=Leaks.from_result(
+            abfcert.check(cbuild.to_bytes(cand), settings=build_settings(depth=0, workers=1)).result
+        ),
+        starts="recorded",
+    )
+    assert rec.trajectories == 100
     res = abfcert.check(cbuild.to_bytes(cand), settings=build_settings(depth=0, workers=1))
     c = check_consistency(cand, res.result, inst, n=200, duration=1.0, dt=0.02, mode="worst")
     assert c.trajectories == 200 and c.exits
