@@ -270,8 +270,15 @@ def robust(
         tuple(float(v) for v in mid + scale * (lo0 - mid)),
         tuple(float(v) for v in mid + scale * (hi0 - mid)),
     )
+    # without the band term, which trains toward the nearest-neighbour flow: the opposite of
+    # the worst case over H that this attempt is about
     cfg = replace(
-        pre.barrier, lie_over_hidden=box, loop_check="interval", max_rounds=rounds, final_depth=0
+        pre.barrier,
+        lie_over_hidden=box,
+        loop_check="interval",
+        max_rounds=rounds,
+        final_depth=0,
+        lie_band=0,
     )
     t = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:

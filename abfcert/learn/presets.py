@@ -151,6 +151,9 @@ DYNAMIC_INIT = ((-1.5, -0.3, 8.0, -0.3, -0.15), (1.5, 0.3, 12.0, 0.3, 0.15))
 # and its copied hidden state makes the flow there tangent to the data's edge).
 DYNAMIC_SAFE_INIT = ((-1.0, -0.2, 9.0, -0.2, -0.1), (1.0, 0.2, 11.0, 0.2, 0.1))
 DYNAMIC_SYNTHESIS_INIT = ((-1.7, -0.38, 8.5, -0.25, -0.12), (1.7, 0.38, 11.5, 0.25, 0.12))
+# the full row's recorded states for the synthesis: rollouts from a wider box, their first
+# 0.3 s left out (the hidden states settled by the closed loop), beyond the data {B = 0} needs
+DYNAMIC_SYNTHESIS_WIDE = ((-2.2, -0.6, 8.5, -0.25, -0.12), (2.2, 0.6, 11.5, 0.25, 0.12))
 
 
 def _dynamic_full(seed: int, workers: int) -> Preset:
@@ -175,10 +178,19 @@ def _dynamic_full(seed: int, workers: int) -> Preset:
             loop_check="sampled",
             hidden_box=HiddenBoxConfig(),
             sampled_constants=DYNAMIC_SAMPLED,
-            synthesis_rollouts=1500,
-            synthesis_init=DYNAMIC_SYNTHESIS_INIT,
+            synthesis_rollouts=3000,
+            synthesis_init=DYNAMIC_SYNTHESIS_WIDE,
+            synthesis_skip=30,
             full_states_limit=60_000,
             trajectories=20,
+            # the Lie term on the synthesized flow near {B = 0}; gentler rounds, which the
+            # band's term makes noisy at the first rounds' rate
+            lie_band=200_000,
+            lie_band_width=0.05,
+            lie_band_weight=1.0,
+            lie_band_margin=1.0,
+            round_lr=3e-4,
+            patience=10,
         ),
     )
 

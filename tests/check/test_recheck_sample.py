@@ -37,11 +37,13 @@ def test_a_sample_re_decides_as_recorded_with_its_witnesses() -> None:
 def test_a_wrong_recorded_decision_in_the_sample_is_caught() -> None:
     pred = _predicate(DYN / "interval.cert.json")
     status = decode_decisions(pred.decisions, 22_500).copy()
-    cells = sample_cells(status, 40, seed=2)
+    # the first seed whose sample holds an undecided cell (the shipped certificate has few)
+    seed = next(k for k in range(1000) if (status[sample_cells(status, 40, k)] == UNDECIDED).any())
+    cells = sample_cells(status, 40, seed)
     victim = next(int(c) for c in cells if status[c] == UNDECIDED)
     status[victim] = CERTIFIED  # an undecided cell recorded as certified
     forged = pred.model_copy(update={"decisions": encode_decisions(status)})
-    found = recheck_sample(forged, (DYN / "candidate.json").read_bytes(), 40, seed=2)
+    found = recheck_sample(forged, (DYN / "candidate.json").read_bytes(), 40, seed=seed)
     bad = [f for f in found if not f.passed]
     assert [f.name for f in bad] == ["recheck sample: decisions"]
     assert f"first differing cell {victim}" in bad[0].detail
