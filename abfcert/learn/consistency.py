@@ -226,7 +226,9 @@ def recorded_starts(
 ) -> np.ndarray:
     """``n`` of the candidate's recorded full states with B ≥ 0, drawn uniformly (without
     replacement), half of them from those nearest the zero level (the lowest B)."""
-    fs = candidate["samples"]["full_states"]
+    fs = candidate.get("samples", {}).get("full_states")
+    if not fs or not fs.get("points"):
+        raise ValueError("starts at recorded states need the candidate's samples.full_states")
     order = [fs["dims"].index(s) for s in loop.instance.states]
     x = np.array(fs["points"], dtype=np.float64)[:, order]
     b = loop.b(x)

@@ -115,6 +115,9 @@ def test_partial_observation_exits_record_the_hidden_state() -> None:
         x, recorded_starts(np.random.default_rng(0), loop, cand, 100)
     )
     assert np.median(b[:50]) < np.quantile(b_all[b_all >= 0], 0.1) < np.median(b[50:])
+    bare = {**cand, "samples": {}}
+    with pytest.raises(ValueError, match="full_states"):
+        recorded_starts(np.random.default_rng(0), loop, bare, 10)
     rec = check_consistency(
         cand,
         None,
