@@ -42,7 +42,7 @@ import numpy as np
 
 from abfcert.errors import InputError
 from abfcert.learn import candidate as cbuild
-from abfcert.learn.barrier import LossWeights, TrainingSet, make_net, train
+from abfcert.learn.barrier import BandLoss, LossWeights, TrainingSet, make_net, train
 from abfcert.learn.export import barrier_block
 from abfcert.learn.hiddenbox import HiddenBoxConfig, choose_box, outside
 from abfcert.learn.instance import KINEMATIC, Instance
@@ -474,6 +474,11 @@ def run_barrier(
         ts = replace(
             ts, band=band, band_successors=successors_of(synth.full(band), cfg.lie_over_hidden)
         )
+    band_loss = (
+        BandLoss(cfg.lie_band_width, cfg.lie_band_weight, cfg.lie_band_margin)
+        if cfg.lie_band
+        else None
+    )
     prov = {
         "command": command,
         "seeds": {"barrier": cfg.seed},
@@ -525,9 +530,7 @@ def run_barrier(
                 lr,
                 batch=cfg.batch,
                 seed=cfg.seed + r,
-                band_width=cfg.lie_band_width if cfg.lie_band else 0.0,
-                band_weight=cfg.lie_band_weight,
-                band_margin=cfg.lie_band_margin,
+                band=band_loss,
             )
             t1 = time.perf_counter()
             bblock = barrier_block(net, instance.dims)

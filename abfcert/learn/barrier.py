@@ -71,6 +71,16 @@ def make_net(lo: np.ndarray, hi: np.ndarray, hidden: int = 256, seed: int = 0) -
     return BarrierNet()
 
 
+@dataclass(frozen=True)
+class BandLoss:
+    """The band's Lie term (see above): charged where |B| < ``width``, ``weight`` w_b, margin
+    ``margin`` m_b."""
+
+    width: float
+    weight: float = 1.0
+    margin: float = 0.5
+
+
 @dataclass
 class TrainingSet:
     """Safe states with their successors (shape (N_s, K, d)), unsafe states, Δt; all over the
@@ -132,19 +142,16 @@ def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]
         terms["boundary_lie"] = w.w_l * relu(w.m_l - lie_b).mean()
     if "band" in data:
         b_n = net(data["band"])
-        near = (b_n.detach().abs() < data["band_width"]).float()
+        bl: BandLoss = data["band_loss"]
+        near = (b_n.detach().abs() < bl.width).float()
         lie_n = ((net(data["band_successors"]) - b_n[:, None]) / data["dt"]).min(dim=1).values
         terms["band_lie"] = (
-            data["band_weight"]
-            * (near * relu(data["band_margin"] - lie_n)).sum()
-            / near.sum().clamp(min=1.0)
+            bl.weight * (near * relu(bl.margin - lie_n)).sum() / near.sum().clamp(min=1.0)
         )
     return terms
 
 
-def to_tensors(
-    ts: TrainingSet, band_width: float = 0.0, band_weight: float = 1.0, band_margin: float = 0.5
-) -> dict[str, Any]:
+def to_tensors(ts: TrainingSet, band: BandLoss | None = None) -> dict[str, Any]:
     import torch
 
     out = {
@@ -157,12 +164,11 @@ def to_tensors(
         assert ts.boundary_successors is not None
         out["boundary"] = torch.tensor(ts.boundary, dtype=torch.float32)
         out["boundary_successors"] = torch.tensor(ts.boundary_successors, dtype=torch.float32)
-    if ts.band is not None and ts.band.shape[0] and band_width > 0:
+    if band is not None and ts.band is not None and ts.band.shape[0]:
         assert ts.band_successors is not None
         out["band"] = torch.tensor(ts.band, dtype=torch.float32)
         out["band_successors"] = torch.tensor(ts.band_successors, dtype=torch.float32)
-        out["band_width"], out["band_weight"] = band_width, band_weight
-        out["band_margin"] = band_margin
+        out["band_loss"] = band
     return out
 
 
@@ -181,8 +187,7 @@ def _take(
     if i_n is not None:
         out["band"] = data["band"][i_n]
         out["band_successors"] = data["band_successors"][i_n]
-        for k in ("band_width", "band_weight", "band_margin"):
-            out[k] = data[k]
+        out["band_loss"] = data["band_loss"]
     return out
 
 
@@ -196,16 +201,14 @@ def train(
     batch: int = 2048,
     seed: int = 0,
     on_step: Any = None,
-    band_width: float = 0.0,
-    band_weight: float = 1.0,
-    band_margin: float = 0.5,
+    band: BandLoss | None = None,
 ) -> dict[str, float]:
     """Adam on loss (5) over random mini-batches of ``batch`` safe and ``batch`` unsafe states
     (the full set when smaller); warm start: ``net`` continues from its weights."""
     import torch
 
     torch.set_num_threads(1)
-    data = to_tensors(ts, band_width, band_weight, band_margin)
+    data = to_tensors(ts, band)
     gen = torch.Generator().manual_seed(seed)
     n_s, n_u = data["safe"].shape[0], data["unsafe"].shape[0]
     opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -213,7 +216,7 @@ def train(
     pool_n = None
     if "band" in data:  # the batches come from the band states near the zero level now
         with torch.no_grad():
-            pool_n = torch.nonzero(net(data["band"]).abs() < 4 * data["band_width"])[:, 0]
+            pool_n = torch.nonzero(net(data["band"]).abs() < 4 * band.width)[:, 0]
         if pool_n.numel() == 0:
             pool_n = torch.arange(data["band"].shape[0])
     for i in range(steps):

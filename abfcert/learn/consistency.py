@@ -272,7 +272,9 @@ def check_consistency(
     rng = np.random.default_rng(seed)
     loop = Loop(candidate, instance)
     leaks = Leaks.from_result(result) if leaks is None else leaks
-    drawn = starts != "recorded"
+    if starts not in ("drawn", "recorded"):
+        raise ValueError(f"starts must be 'drawn' or 'recorded', not {starts!r}")
+    drawn = starts == "drawn"
     x = initial_states(rng, loop, leaks, n) if drawn else recorded_starts(rng, loop, candidate, n)
     tracks = random_tracks(rng, n, instance.kappa) if mode == "random" else None
     tol = 1e-7 * (instance.hi - instance.lo)

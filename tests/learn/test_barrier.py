@@ -9,7 +9,15 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from abfcert.learn.barrier import LossWeights, TrainingSet, loss_terms, make_net, to_tensors, train  # noqa: E402
+from abfcert.learn.barrier import (  # noqa: E402
+    BandLoss,
+    LossWeights,
+    TrainingSet,
+    loss_terms,
+    make_net,
+    to_tensors,
+    train,
+)
 from abfcert.learn.export import barrier_block  # noqa: E402
 from abfcert.learn.quickcheck import barrier_screen  # noqa: E402
 
@@ -92,10 +100,10 @@ def test_band_term_charges_only_states_near_the_zero_level() -> None:
     band_succ = np.stack([band + step, band + step / 2], axis=1)
     ts = replace(TrainingSet(safe, succ, unsafe, 0.01), band=band, band_successors=band_succ)
     w = LossWeights(m_l=0.5, l2=0.0)
-    t = loss_terms(net, to_tensors(ts, band_width=0.05, band_weight=2.0, band_margin=1.5), w)
+    t = loss_terms(net, to_tensors(ts, BandLoss(width=0.05, weight=2.0, margin=1.5)), w)
     # worst successor: L = −1 and +1 (the half step of the inward one); charged 2.5 and 0.5
     assert float(t["band_lie"]) == pytest.approx(2.0 * (2.5 + 0.5) / 2, abs=1e-5)
-    assert "band_lie" not in loss_terms(net, to_tensors(ts), w)  # off without a width
+    assert "band_lie" not in loss_terms(net, to_tensors(ts), w)  # off without a BandLoss
 
 
 def test_band_states_survive_adding_round_data() -> None:

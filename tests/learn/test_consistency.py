@@ -118,19 +118,15 @@ def test_partial_observation_exits_record_the_hidden_state() -> None:
     bare = {**cand, "samples": {}}
     with pytest.raises(ValueError, match="full_states"):
         recorded_starts(np.random.default_rng(0), loop, bare, 10)
+    leaks = Leaks.from_result(
+        abfcert.check(cbuild.to_bytes(cand), settings=build_settings(depth=0, workers=1)).result
+    )
     rec = check_consistency(
-        cand,
-        None,
-        inst,
-        n=100,
-        duration=0.5,
-        dt=0.02,
-        leaks=Leaks.from_result(
-            abfcert.check(cbuild.to_bytes(cand), settings=build_settings(depth=0, workers=1)).result
-        ),
-        starts="recorded",
+        cand, None, inst, n=100, duration=0.5, dt=0.02, leaks=leaks, starts="recorded"
     )
     assert rec.trajectories == 100
+    with pytest.raises(ValueError, match="starts must be"):
+        check_consistency(cand, None, inst, n=4, leaks=leaks, starts="Recorded")
     res = abfcert.check(cbuild.to_bytes(cand), settings=build_settings(depth=0, workers=1))
     c = check_consistency(cand, res.result, inst, n=200, duration=1.0, dt=0.02, mode="worst")
     assert c.trajectories == 200 and c.exits
