@@ -57,6 +57,11 @@ class RowConfig:
     # or state (TORCS placed at the synthesized state)
     successor_mode: str = "grid"
     trajectories: int = 20
+    # policy steps after each burst left out of the recorded states for the synthesis: their
+    # hidden states are the burst's, not what the policy produces at that observation
+    settle: int = 0
+    # policy steps after each burst before its states count as safe states (X_s, held out)
+    safe_settle: int = 0
 
 
 def step_in_run(rec: Recording) -> np.ndarray:
@@ -73,6 +78,27 @@ def closed_loop_rows(rec: Recording, skip: int) -> np.ndarray:
     return (rec.phase != NOISE) & (step_in_run(rec) >= skip)  # type: ignore[no-any-return]
 
 
+def steps_since_burst(rec: Recording) -> np.ndarray:
+    """For each row, the policy steps since the last noisy one of its run (a large number
+    when the run has had no burst yet)."""
+    out = np.full(rec.run.size, np.iinfo(np.int64).max, dtype=np.int64)
+    for r in np.unique(rec.run):
+        k = np.flatnonzero(rec.run == r)
+        last = -1
+        for j, row in enumerate(k):
+            if rec.phase[row] == NOISE:
+                last, out[row] = j, 0
+            elif last >= 0:
+                out[row] = j - last - 1
+    return out
+
+
+def synthesis_rows(rec: Recording, skip: int, settle: int) -> np.ndarray:
+    """Rows whose full states feed the nearest-neighbour synthesis: the closed loop's,
+    without the first ``settle`` policy steps after each burst."""
+    return closed_loop_rows(rec, skip) & (steps_since_burst(rec) >= settle)
+
+
 def doomed_rows(rec: Recording) -> np.ndarray:
     """Rows of the last stretch of each run that ended early (lost control or off the track):
     the steps after its last noisy one. The policy drove them and lost the car, so they are
@@ -85,9 +111,11 @@ def doomed_rows(rec: Recording) -> np.ndarray:
     return out
 
 
-def safe_rows(rec: Recording, skip: int) -> np.ndarray:
-    """The policy's transitions after the start from rest that did not end in a loss."""
-    return closed_loop_rows(rec, skip) & ~doomed_rows(rec)  # type: ignore[no-any-return]
+def safe_rows(rec: Recording, skip: int, settle: int = 0) -> np.ndarray:
+    """The policy's transitions after the start from rest that did not end in a loss, at
+    least ``settle`` policy steps after a burst."""
+    keep = closed_loop_rows(rec, skip) & ~doomed_rows(rec) & (steps_since_burst(rec) >= settle)
+    return keep  # type: ignore[no-any-return]
 
 
 def initial_box(
@@ -130,19 +158,20 @@ class TorcsSource:
 
     def __post_init__(self) -> None:
         use = closed_loop_rows(self.rec, self.row.transient_skip)
-        self.x0 = self.rec.state[use]
-        self.x1 = self.rec.next_state[use]
-        self.w0 = self.rec.curvature[use]
+        pool = synthesis_rows(self.rec, self.row.transient_skip, self.row.settle)
+        self.x0 = self.rec.state[pool]
+        self.x1 = self.rec.next_state[pool]
+        self.w0 = self.rec.curvature[pool]
         self.synth = Synthesizer(self.instance, self.x0)
-        self.recorded = TransitionSet(
+        self.recorded = TransitionSet(  # every closed-loop transition answers queries
             system="torcs",
             source=f"abfcert torcs barrier: TORCS {self.track}, perturbed grid runs, policy steps",
             states=list(self.instance.states),
             dt=self.instance.dt,
-            state=self.x0.tolist(),
-            next_state=self.x1.tolist(),
+            state=self.rec.state[use].tolist(),
+            next_state=self.rec.next_state[use].tolist(),
             disturbances=list(getattr(self.instance, "curvatures", ("kappa",))),
-            disturbance_values=self.w0.tolist(),
+            disturbance_values=self.rec.curvature[use].tolist(),
         )
 
     @property
@@ -157,7 +186,7 @@ class TorcsSource:
     def prepare(
         self, cfg: BarrierConfig, instance: Instance, rng: np.random.Generator
     ) -> tuple[TrainingSet, np.ndarray, dict[str, Any], np.ndarray]:
-        keep = safe_rows(self.rec, self.row.transient_skip)
+        keep = safe_rows(self.rec, self.row.transient_skip, self.row.safe_settle)
         both = np.hstack([self.rec.state[keep], self.rec.next_state[keep]])
         thin = thin_uniform(
             rng, both, instance.lo, instance.hi, instance.grid[0], self.row.per_bin,
@@ -191,10 +220,13 @@ class TorcsSource:
             ),
             instance.dt,
         )
-        holdout = self.holdout.state[safe_rows(self.holdout, self.row.transient_skip)]
+        holdout = self.holdout.state[
+            safe_rows(self.holdout, self.row.transient_skip, self.row.safe_settle)
+        ]
         stats = {
             "simulator_steps": self.rec.simulator_steps,
-            "closed_loop_transitions": int(self.x0.shape[0]),
+            "closed_loop_transitions": len(self.recorded.state),
+            "synthesis_states": int(self.x0.shape[0]),
             "runs_lost": len(self.rec.left_track),
             "doomed_transitions": int(doomed_rows(self.rec).sum()),
             "thinned_pool": int(thin.shape[0]),

@@ -19,6 +19,9 @@ from abfcert.torcs.barrier import (
     TorcsSource,
     closed_loop_rows,
     initial_box,
+    safe_rows,
+    steps_since_burst,
+    synthesis_rows,
     torcs_instance,
 )
 from abfcert.torcs.driver import answer_local
@@ -84,6 +87,21 @@ def test_initial_box_is_the_lap_hull_widened() -> None:
     np.testing.assert_allclose(lo, obs.min(0) - 0.5 * spread)
     np.testing.assert_allclose(hi, obs.max(0) + 0.5 * spread)
     assert not closed_loop_rows(rec, 10)[rec.phase == NOISE].any()
+
+
+def test_settled_rows_leave_out_the_steps_after_each_burst() -> None:
+    rec = synthetic(runs=2, steps=120)  # per run: 40 transient, 10 noisy, 70 policy steps
+    since = steps_since_burst(rec)
+    one = since[:120]
+    assert (one[:40] > 10**9).all() and (one[40:50] == 0).all()
+    assert one[50:].tolist() == list(range(70))
+    loop = closed_loop_rows(rec, 10)
+    pool = synthesis_rows(rec, 10, settle=15)
+    assert (pool <= loop).all() and int(loop.sum() - pool.sum()) == 2 * 15
+    assert not pool[since < 15].any() and pool[(since >= 15) & loop].all()
+    assert int(safe_rows(rec, 10, settle=30).sum()) == int(safe_rows(rec, 10).sum()) - 2 * 30
+    # settle = 0 is the previous behaviour
+    assert (synthesis_rows(rec, 10, 0) == loop).all()
 
 
 def test_torcs_instance_sets() -> None:
