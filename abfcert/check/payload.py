@@ -165,7 +165,7 @@ def predicate(o: Outcome) -> cm.Predicate:
     regions, regions_total = sections.regions(cells, b_status, o.grid, eps.denominator, witnesses)
     separation = sections.separation(cand, p, counts, o.grid.n_cells, o.unsafe, o.initial)
     enclosure = sections.enclosure(cells, o.grid)
-    hidden, unproved = sections.hidden(cand, p, o.hidden)
+    hidden, unproved = sections.hidden(cand, p, o.hidden, sampled=s.mode == "sampled")
     cross = sections.cross_check(cand, o.preconditions)
     decisions = encode_decisions(cells.status)
     verdict = decide(

@@ -213,8 +213,17 @@ def enclosure(cells: ChunkResult, grid: Grid) -> cm.Enclosure:
     )
 
 
-def hidden(cand: Candidate, p: Problem, res: HiddenResult | None) -> tuple[cm.Hidden, list[str]]:
-    """The hidden-state section and the assumptions it leaves unproved."""
+NEAREST_ASSUMPTION = (
+    "assumes at each boundary cell the hidden states are those of its nearest recorded full "
+    "state (the sampled mode's premise; H is not used and its invariance not checked)"
+)
+
+
+def hidden(
+    cand: Candidate, p: Problem, res: HiddenResult | None, *, sampled: bool = False
+) -> tuple[cm.Hidden, list[str]]:
+    """The hidden-state section and the assumptions it leaves unproved. The sampled mode
+    rests on the nearest recorded hidden state, not on H, and names that premise."""
     if not p.hidden:
         none = cm.Hidden(
             applies=False,
@@ -233,7 +242,9 @@ def hidden(cand: Candidate, p: Problem, res: HiddenResult | None) -> tuple[cm.Hi
     if fs is not None and fs.points and all(h in fs.dims for h in p.hidden):
         share = recorded_outside_share(p, np.array(fs.points), list(fs.dims), None)
     assumption = None
-    if not res.proved:
+    if sampled:
+        assumption = NEAREST_ASSUMPTION
+    elif not res.proved:
         seen = (
             "no recorded full states to compare"
             if share is None

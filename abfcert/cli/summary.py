@@ -77,8 +77,11 @@ def _proofs(pred: cm.Predicate, console: Console) -> None:
             f"held-out safe states inside {{B ≥ 0}}: {_pct(sep.safe_holdout_inside.share)} of {sep.safe_holdout_inside.count:,}"
         )
     if pred.hidden.applies:
+        dims = ", ".join(pred.hidden.dims)
         console.print(
-            f"hidden states {', '.join(pred.hidden.dims)}: invariance {'proved' if pred.hidden.proved else 'NOT proved'}"
+            f"hidden states {dims}: those of the nearest recorded full state (H not used)"
+            if pred.settings.mode == "sampled"
+            else f"hidden states {dims}: invariance {'proved' if pred.hidden.proved else 'NOT proved'}"
         )
 
 

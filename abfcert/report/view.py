@@ -198,6 +198,13 @@ def hidden_rows(p: Predicate, w: Words) -> list[Row]:
     h = p.hidden
     if not h.applies:
         return []
+    if p.settings.mode == "sampled":
+        return [
+            ("hidden states", ", ".join(h.dims)),
+            ("at each boundary cell", "those of the nearest recorded full state (§IV-c)"),
+            ("box H", (box(h.dims, h.box.lo, h.box.hi) if h.box else "—") + " (not used)"),
+            ("assumption", h.assumption or "—"),
+        ]
     rows: list[Row] = [
         ("hidden states", ", ".join(h.dims)),
         ("box H", box(h.dims, h.box.lo, h.box.hi) if h.box else "—"),

@@ -126,10 +126,20 @@ def test_partial_observation_claim_names_the_nearest_recorded_state(tmp_path) ->
     q = tmp_path / "q.json"
     emit_queries(data, q)
     ts = answer(data, q.read_bytes())
-    pred = check_sampled(data, ts.model_dump_json().encode(), Settings(workers=1)).predicate
+    res = check_sampled(data, ts.model_dump_json().encode(), Settings(workers=1))
+    pred = res.predicate
     assert "nearest recorded full state" in pred.claim.text
     assert "every hidden state in H" not in pred.claim.text and "∀h ∈ H" not in pred.claim.symbols
     assert any("nearest recorded" in a for a in pred.claim.assumptions)
+    # the verdict and the hidden section name that premise, not H's invariance, which the
+    # sampled mode never uses
+    assert pred.hidden.assumption is not None and "nearest recorded" in pred.hidden.assumption
+    named = [r for r in pred.verdict.reasons if r.startswith("assumed, not proved")]
+    assert named and all("nearest recorded" in r and "stay in H" not in r for r in named)
+    from abfcert.report import render_html
+
+    html, _ = render_html(res.statement, candidate=None, signature=None)
+    assert "H invariant" not in html and "(not used)" in html
     # the interval mode's claim covers all of H
     from cases import run
 
