@@ -260,9 +260,15 @@ def _sampled_record(
             np.nan_to_num(est.centre_f[:, :, fd]),
         )
     ).max(initial=0.0)
+    # J's columns are over the observed dimensions only: with hidden states the part of ẍ
+    # that their rates drive (e.g. ṙ in θ̈_e) is not in J f, so the comparison can only
+    # catch an L that is too small for the observed part
+    name = "accel_bound L vs max |J f| in the data"
+    if inp.problem.hidden:
+        name += " (observed part only: the hidden states' rates are not in J, so this cannot show L is large enough)"
     checks = [
         cm.ClaimComparison(
-            name="accel_bound L vs max |J f| in the data",
+            name=name,
             claimed=sc.accel_bound,
             derived=float(acc),
             agrees=bool(acc <= sc.accel_bound),

@@ -134,6 +134,9 @@ def test_partial_observation_claim_names_the_nearest_recorded_state(tmp_path) ->
     # the verdict and the hidden section name that premise, not H's invariance, which the
     # sampled mode never uses
     assert pred.hidden.assumption is not None and "nearest recorded" in pred.hidden.assumption
+    # the L check cannot see the hidden states' part of ẍ, and says so
+    assert pred.sampled is not None
+    assert "observed part only" in pred.sampled.constant_checks[0].name
     named = [r for r in pred.verdict.reasons if r.startswith("assumed, not proved")]
     assert named and all("nearest recorded" in r and "stay in H" not in r for r in named)
     from abfcert.report import render_html
