@@ -176,7 +176,22 @@ def _load(candidate_bytes: bytes, transitions_bytes: bytes) -> _Inputs:
             "transitions must answer the queries (give `query` indices; see --emit-queries)",
             field="transitions.query",
         )
+    if sc.accel_bound_per_dim is not None and len(sc.accel_bound_per_dim) != len(p.dims):
+        raise InputError(
+            f"mode.sampled.accel_bound_per_dim has {len(sc.accel_bound_per_dim)} values for "
+            f"the {len(p.dims)} barrier dimensions {list(p.dims)}",
+            field="candidate.mode.sampled.accel_bound_per_dim",
+        )
     return _Inputs(cand, sc, ts, p)
+
+
+def _accel_terms(inp: _Inputs) -> F64:
+    """L_j Δt for every state component: the one L, or L_j on the barrier's dimensions."""
+    p, sc = inp.problem, inp.constants
+    out = np.full(len(p.states), sc.accel_bound * sc.dt)
+    if sc.accel_bound_per_dim is not None:
+        out[list(p.f_dims)] = np.array(sc.accel_bound_per_dim) * sc.dt
+    return out
 
 
 def _answers(inp: _Inputs, q_states: F64) -> tuple[F64, F64, F64]:
@@ -236,15 +251,16 @@ def _estimate_f(inp: _Inputs, lo: F64, hi: F64, f_hat: F64, start: F64, n_v: int
         jac[:, :, :, i] = (f_hat[:, i + 1] - centre_f) / step[:, :, None]
     spread = np.einsum("cvji,ci->cvj", np.abs(jac), r)
     rs = r.sum(axis=1)
+    # per cell and component (C, n): L_j Δt + ½K(Σr)² + ½Kδ Σr, summed in that order
     bloat = (
-        sc.accel_bound * sc.dt
-        + 0.5 * sc.second_order_bound * rs**2
-        + 0.5 * sc.second_order_bound * sc.jacobian_step * rs
+        _accel_terms(inp)[None, :]
+        + (0.5 * sc.second_order_bound * rs**2)[:, None]
+        + (0.5 * sc.second_order_bound * sc.jacobian_step * rs)[:, None]
     )
     with warnings.catch_warnings():  # cells without data are all-NaN; `have` excludes them
         warnings.simplefilter("ignore", RuntimeWarning)
-        f_lo = np.nanmin(centre_f - spread - bloat[:, None, None], axis=1)[:, fd]
-        f_hi = np.nanmax(centre_f + spread + bloat[:, None, None], axis=1)[:, fd]
+        f_lo = np.nanmin(centre_f - spread - bloat[:, None, :], axis=1)[:, fd]
+        f_hi = np.nanmax(centre_f + spread + bloat[:, None, :], axis=1)[:, fd]
     return _Estimate(f_lo, f_hi, have, jac, centre_f)
 
 
@@ -252,32 +268,42 @@ def _sampled_record(
     inp: _Inputs, transitions_bytes: bytes, est: _Estimate, n_cells: int, dist: F64
 ) -> cm.Sampled:
     """The constants, the data's coverage, and the constants compared with the data."""
-    sc, fd = inp.constants, list(inp.problem.f_dims)
-    acc = np.abs(
+    sc, p = inp.constants, inp.problem
+    fd = list(p.f_dims)
+    jf = np.abs(
         np.einsum(
             "cvji,cvi->cvj",
             np.nan_to_num(est.jac[:, :, fd, :]),
             np.nan_to_num(est.centre_f[:, :, fd]),
         )
-    ).max(initial=0.0)
+    )
     # J's columns are over the observed dimensions only: with hidden states the part of ẍ
     # that their rates drive (e.g. ṙ in θ̈_e) is not in J f, so the comparison can only
     # catch an L that is too small for the observed part
-    name = "accel_bound L vs max |J f| in the data"
-    if inp.problem.hidden:
-        name += " (observed part only: the hidden states' rates are not in J, so this cannot show L is large enough)"
+    caveat = ""
+    if p.hidden:
+        caveat = " (observed part only: the hidden states' rates are not in J, so this cannot show L is large enough)"
+    if sc.accel_bound_per_dim is None:
+        acc = jf.max(initial=0.0)
+        claims = [("accel_bound L vs max |J f| in the data", sc.accel_bound, float(acc))]
+    else:
+        per = jf.max(axis=(0, 1), initial=0.0)
+        claims = [
+            (f"accel_bound_per_dim L[{d}] vs max |(J f)_{d}| in the data", lj, float(per[j]))
+            for j, (d, lj) in enumerate(zip(p.dims, sc.accel_bound_per_dim, strict=True))
+        ]
     checks = [
-        cm.ClaimComparison(
-            name=name,
-            claimed=sc.accel_bound,
-            derived=float(acc),
-            agrees=bool(acc <= sc.accel_bound),
-        ),
+        cm.ClaimComparison(name=n + caveat, claimed=c, derived=d, agrees=bool(d <= c))
+        for n, c, d in claims
     ]
+    constants = {k: float(v) for k, v in sc.model_dump(exclude={"accel_bound_per_dim"}).items()}
+    if sc.accel_bound_per_dim is not None:
+        for d, lj in zip(p.dims, sc.accel_bound_per_dim, strict=True):
+            constants[f"accel_bound_per_dim[{d}]"] = float(lj)
     finite = np.isfinite(dist)
     return cm.Sampled(
         transitions_sha256=sha256_hex(transitions_bytes),
-        constants={k: float(v) for k, v in sc.model_dump().items()},
+        constants=constants,
         queried_cells=n_cells,
         cells_without_data=int((~est.have).sum()),
         max_distance=float(np.nanmax(np.where(finite, dist, np.nan))) if finite.any() else None,

@@ -323,6 +323,12 @@ class SampledConstants(Strict):
     dt: FiniteFloat = Field(gt=0, le=10, description="time step of the transitions (s)")
     jacobian_step: FiniteFloat = Field(gt=0, description="δ of the Jacobian samples s + δ e_i")
     accel_bound: FiniteFloat = Field(ge=0, description="L ≥ ‖ẍ‖: f is bloated by L Δt")
+    accel_bound_per_dim: list[Annotated[FiniteFloat, Field(ge=0)]] | None = Field(
+        default=None,
+        max_length=Limits.MAX_DIMS,
+        description="L_j ≥ |ẍ_j| for each barrier dimension, in the domain's order; when given, "
+        "component j of f is bloated by L_j Δt (finer than the paper's one L over ‖ẍ‖)",
+    )
     second_order_bound: FiniteFloat = Field(
         ge=0, description="bound on |∂²f| used to bloat the finite-difference Jacobian"
     )

@@ -148,3 +148,56 @@ def test_partial_observation_claim_names_the_nearest_recorded_state(tmp_path) ->
 
     interval = run(c).predicate
     assert "every hidden state in H" in interval.claim.text
+
+
+def _per_dim(per: list[float] | None, accel: float) -> bytes:
+    c = json.loads(_candidate(accel))
+    if per is not None:
+        c["mode"]["sampled"]["accel_bound_per_dim"] = per
+    return to_bytes(c)
+
+
+def _lie(cand: bytes, tmp_path, name: str):  # type: ignore[no-untyped-def]
+    q = tmp_path / f"{name}.json"
+    emit_queries(cand, q)
+    ts = answer(cand, q.read_bytes())
+    return check_sampled(cand, ts.model_dump_json().encode(), Settings(workers=1))
+
+
+def test_per_dimension_accel_bound(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """One L_j per barrier dimension replaces the one L: equal values give bit-identical
+    bounds, and the per-dimension values (not the scalar) are what bloats f."""
+    import numpy as np
+
+    scalar = _lie(_per_dim(None, 3.0), tmp_path, "a")
+    same = _lie(_per_dim([3.0, 3.0], 3.0), tmp_path, "b")
+    np.testing.assert_array_equal(scalar.cells.lie_lo, same.cells.lie_lo)
+    zero = _lie(_per_dim(None, 0.0), tmp_path, "c")
+    override = _lie(_per_dim([0.0, 0.0], 1e6), tmp_path, "d")
+    np.testing.assert_array_equal(zero.cells.lie_lo, override.cells.lie_lo)
+    # one component at a time: a large L on a single dimension lowers every bound, less than
+    # the same L on both
+    one = _lie(_per_dim([0.0, 50.0], 0.0), tmp_path, "e")
+    both = _lie(_per_dim([50.0, 50.0], 0.0), tmp_path, "f")
+    assert (one.cells.lie_lo < zero.cells.lie_lo).all()
+    assert (both.cells.lie_lo < one.cells.lie_lo).all()
+    s = override.predicate.sampled
+    assert s is not None
+    dims = override.problem.dims
+    assert {f"accel_bound_per_dim[{d}]" for d in dims} <= set(s.constants)
+    assert (
+        "accel_bound_per_dim"
+        not in _lie(_per_dim(None, 1.0), tmp_path, "g").predicate.sampled.constants
+    )  # type: ignore[union-attr]
+    assert [c.name.split(" vs")[0] for c in s.constant_checks] == [
+        f"accel_bound_per_dim L[{d}]" for d in dims
+    ]
+
+
+def test_per_dimension_accel_bound_needs_one_value_per_dimension(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    bad = _per_dim([1.0, 1.0, 1.0], 1.0)
+    q = tmp_path / "q.json"
+    emit_queries(bad, q)
+    ts = answer(bad, q.read_bytes())
+    with pytest.raises(InputError, match="accel_bound_per_dim has 3 values"):
+        check_sampled(bad, ts.model_dump_json().encode(), Settings(workers=1))
