@@ -24,6 +24,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -32,14 +33,13 @@ OUT = ROOT / "benchmarks" / "results" / "dynamic_accel.json"
 POLICY = ROOT / "certificates" / "dynamic" / "policy.json"
 
 
-def second_derivatives(starts: np.ndarray, kappa: float, steps: int, h: float) -> np.ndarray:
-    """|ẍ| of (d_e, θ_e) at every step of every live run, shape (K, 2)."""
+def second_derivatives(
+    f: Any, pol: Any, starts: np.ndarray, kappa: float, steps: int, h: float
+) -> np.ndarray:
+    """|ẍ| of (d_e, θ_e) at every step of every live run of the loop f(x, pol(x, κ), κ),
+    shape (K, 2)."""
     from abfcert.learn.instance import DYNAMIC
-    from abfcert.learn.policy import controller, load_policy
-    from abfcert.systems.simulate import rhs
 
-    f = rhs(DYNAMIC.model())
-    pol = controller(load_policy(POLICY), DYNAMIC)
     k = np.full((starts.shape[0], 1), kappa)
 
     def loop(x: np.ndarray) -> np.ndarray:
@@ -64,7 +64,9 @@ def second_derivatives(starts: np.ndarray, kappa: float, steps: int, h: float) -
 
 def main() -> None:
     from abfcert.learn.instance import DYNAMIC
+    from abfcert.learn.policy import controller, load_policy
     from abfcert.learn.presets import DYNAMIC_SAMPLED, DYNAMIC_SYNTHESIS_WIDE
+    from abfcert.systems.simulate import rhs
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--starts", type=int, default=300, help="per box and κ extreme")
@@ -72,6 +74,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     a = ap.parse_args()
     h = 1e-3
+    f = rhs(DYNAMIC.model())
+    pol = controller(load_policy(POLICY), DYNAMIC)
     rng = np.random.default_rng(0)
     boxes = {
         "initial set": (DYNAMIC.initial_lo, DYNAMIC.initial_hi),
@@ -82,7 +86,7 @@ def main() -> None:
     for name, (lo, hi) in boxes.items():
         for kappa in (DYNAMIC.kappa[0], DYNAMIC.kappa[1]):
             starts = rng.uniform(lo, hi, size=(a.starts, 5))
-            dd = second_derivatives(starts, kappa, round(a.seconds / h), h)
+            dd = second_derivatives(f, pol, starts, kappa, round(a.seconds / h), h)
             rows.append(
                 {
                     "box": name,

@@ -84,19 +84,19 @@ def steps_since_burst(rec: Recording) -> np.ndarray:
     out = np.full(rec.run.size, np.iinfo(np.int64).max, dtype=np.int64)
     for r in np.unique(rec.run):
         k = np.flatnonzero(rec.run == r)
-        last = -1
-        for j, row in enumerate(k):
-            if rec.phase[row] == NOISE:
-                last, out[row] = j, 0
-            elif last >= 0:
-                out[row] = j - last - 1
+        j = np.arange(k.size)
+        noisy = rec.phase[k] == NOISE
+        last = np.maximum.accumulate(np.where(noisy, j, -1))
+        seen = last >= 0
+        out[k[seen]] = np.where(noisy[seen], 0, j[seen] - last[seen] - 1)
     return out
 
 
 def synthesis_rows(rec: Recording, skip: int, settle: int) -> np.ndarray:
     """Rows whose full states feed the nearest-neighbour synthesis: the closed loop's,
     without the first ``settle`` policy steps after each burst."""
-    return closed_loop_rows(rec, skip) & (steps_since_burst(rec) >= settle)
+    keep = closed_loop_rows(rec, skip)
+    return keep & (steps_since_burst(rec) >= settle) if settle > 0 else keep
 
 
 def doomed_rows(rec: Recording) -> np.ndarray:
@@ -114,8 +114,8 @@ def doomed_rows(rec: Recording) -> np.ndarray:
 def safe_rows(rec: Recording, skip: int, settle: int = 0) -> np.ndarray:
     """The policy's transitions after the start from rest that did not end in a loss, at
     least ``settle`` policy steps after a burst."""
-    keep = closed_loop_rows(rec, skip) & ~doomed_rows(rec) & (steps_since_burst(rec) >= settle)
-    return keep  # type: ignore[no-any-return]
+    keep = closed_loop_rows(rec, skip) & ~doomed_rows(rec)
+    return keep & (steps_since_burst(rec) >= settle) if settle > 0 else keep  # type: ignore[no-any-return]
 
 
 def initial_box(
