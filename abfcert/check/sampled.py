@@ -8,7 +8,8 @@ transition at ``a + δ e_i``; and over the cell ``|x − a| ≤ r``
 
 with ``L`` the asserted bound on ‖ẍ‖ (the finite difference in time) and ``K`` on the second
 derivatives of f (the linearisation and the finite-difference Jacobian), hulled over the
-vertices of W. Hidden dimensions of the queries come from the nearest recorded full state
+vertices of W. Beyond the paper, ``accel_bound_per_dim`` and ``second_order_bound_per_dim``
+replace L and K in component j by L_j and K_j. Hidden dimensions of the queries come from the nearest recorded full state
 (§IV-c). As in the paper there is no refinement. The checker never runs a simulator: it writes
 a :class:`QuerySet`; a driver answers with a :class:`TransitionSet`.
 """
@@ -176,22 +177,39 @@ def _load(candidate_bytes: bytes, transitions_bytes: bytes) -> _Inputs:
             "transitions must answer the queries (give `query` indices; see --emit-queries)",
             field="transitions.query",
         )
-    if sc.accel_bound_per_dim is not None and len(sc.accel_bound_per_dim) != len(p.dims):
-        raise InputError(
-            f"mode.sampled.accel_bound_per_dim has {len(sc.accel_bound_per_dim)} values for "
-            f"the {len(p.dims)} barrier dimensions {list(p.dims)}",
-            field="candidate.mode.sampled.accel_bound_per_dim",
-        )
+    for name in _PER_DIM:
+        per = getattr(sc, name)
+        if per is not None and len(per) != len(p.dims):
+            raise InputError(
+                f"mode.sampled.{name} has {len(per)} values for "
+                f"the {len(p.dims)} barrier dimensions {list(p.dims)}",
+                field=f"candidate.mode.sampled.{name}",
+            )
     return _Inputs(cand, sc, ts, p)
+
+
+# optional per-dimension refinements of the paper's scalar constants, each overriding its
+# scalar on the barrier's dimensions
+_PER_DIM = {
+    "accel_bound_per_dim": "accel_bound",
+    "second_order_bound_per_dim": "second_order_bound",
+}
+
+
+def _per_component(inp: _Inputs, name: str) -> F64:
+    """A constant for every state component: the scalar, or the per-dimension values on the
+    barrier's dimensions when given."""
+    p, sc = inp.problem, inp.constants
+    out = np.full(len(p.states), float(getattr(sc, _PER_DIM[name])))
+    per = getattr(sc, name)
+    if per is not None:
+        out[list(p.f_dims)] = np.array(per, dtype=float)
+    return out
 
 
 def _accel_terms(inp: _Inputs) -> F64:
     """L_j Δt for every state component: the one L, or L_j on the barrier's dimensions."""
-    p, sc = inp.problem, inp.constants
-    out = np.full(len(p.states), sc.accel_bound * sc.dt)
-    if sc.accel_bound_per_dim is not None:
-        out[list(p.f_dims)] = np.array(sc.accel_bound_per_dim) * sc.dt
-    return out
+    return _per_component(inp, "accel_bound_per_dim") * inp.constants.dt
 
 
 def _answers(inp: _Inputs, q_states: F64) -> tuple[F64, F64, F64]:
@@ -251,11 +269,13 @@ def _estimate_f(inp: _Inputs, lo: F64, hi: F64, f_hat: F64, start: F64, n_v: int
         jac[:, :, :, i] = (f_hat[:, i + 1] - centre_f) / step[:, :, None]
     spread = np.einsum("cvji,ci->cvj", np.abs(jac), r)
     rs = r.sum(axis=1)
-    # per cell and component (C, n): L_j Δt + ½K(Σr)² + ½Kδ Σr, summed in that order
+    half_k = 0.5 * _per_component(inp, "second_order_bound_per_dim")
+    # per cell and component (C, n): L_j Δt + ½K_j(Σr)² + ½K_j δ Σr, summed in that order
+    # (with one K every product is the scalar formula's, bit for bit)
     bloat = (
         _accel_terms(inp)[None, :]
-        + (0.5 * sc.second_order_bound * rs**2)[:, None]
-        + (0.5 * sc.second_order_bound * sc.jacobian_step * rs)[:, None]
+        + half_k[None, :] * (rs**2)[:, None]
+        + (half_k * sc.jacobian_step)[None, :] * rs[:, None]
     )
     with warnings.catch_warnings():  # cells without data are all-NaN; `have` excludes them
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -296,10 +316,10 @@ def _sampled_record(
         cm.ClaimComparison(name=n + caveat, claimed=c, derived=d, agrees=bool(d <= c))
         for n, c, d in claims
     ]
-    constants = {k: float(v) for k, v in sc.model_dump(exclude={"accel_bound_per_dim"}).items()}
-    if sc.accel_bound_per_dim is not None:
-        for d, lj in zip(p.dims, sc.accel_bound_per_dim, strict=True):
-            constants[f"accel_bound_per_dim[{d}]"] = float(lj)
+    constants = {k: float(v) for k, v in sc.model_dump(exclude=set(_PER_DIM)).items()}
+    for name in _PER_DIM:
+        for d, v in zip(p.dims, getattr(sc, name) or (), strict=False):
+            constants[f"{name}[{d}]"] = float(v)
     finite = np.isfinite(dist)
     return cm.Sampled(
         transitions_sha256=sha256_hex(transitions_bytes),

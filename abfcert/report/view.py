@@ -87,7 +87,12 @@ def run_rows(p: Predicate) -> list[Row]:
     stages = ", ".join(f"{k} {v:.3g} s" for k, v in t.stages.items())
     return [
         ("mode", s.mode),
-        ("refinement depth", str(s.depth)),
+        (
+            "refinement depth",
+            "none (sampled mode: no refinement, as in the paper)"
+            if s.mode == "sampled"
+            else str(s.depth),
+        ),
         ("cells refined", f"{g.refined_cells:,}"),
         ("leaves examined", f"{g.leaves_examined:,}"),
         ("margin τ", f"{s.tau:g} ({s.tau_hex})"),

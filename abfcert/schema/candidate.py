@@ -332,6 +332,13 @@ class SampledConstants(Strict):
     second_order_bound: FiniteFloat = Field(
         ge=0, description="bound on |∂²f| used to bloat the finite-difference Jacobian"
     )
+    second_order_bound_per_dim: list[Annotated[FiniteFloat, Field(ge=0)]] | None = Field(
+        default=None,
+        max_length=Limits.MAX_DIMS,
+        description="K_j ≥ |∂²f_j| over the barrier's dimensions, one per barrier dimension in "
+        "the domain's order; when given, component j's second-order terms use K_j (finer than "
+        "the paper's one K)",
+    )
     max_query_distance: FiniteFloat = Field(
         default=0.0, ge=0, description="a transition farther than this from its query is not used"
     )

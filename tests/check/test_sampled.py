@@ -201,3 +201,50 @@ def test_per_dimension_accel_bound_needs_one_value_per_dimension(tmp_path) -> No
     ts = answer(bad, q.read_bytes())
     with pytest.raises(InputError, match="accel_bound_per_dim has 3 values"):
         check_sampled(bad, ts.model_dump_json().encode(), Settings(workers=1))
+
+
+def _per_dim_k(per: list[float] | None, k: float) -> bytes:
+    c = json.loads(_candidate(0.0))
+    c["mode"]["sampled"]["second_order_bound"] = k
+    if per is not None:
+        c["mode"]["sampled"]["second_order_bound_per_dim"] = per
+    return to_bytes(c)
+
+
+def test_per_dimension_second_order_bound(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """One K_j per barrier dimension replaces the one K in component j's second-order terms:
+    equal values are bit-identical to the scalar, and the per-dimension values decide."""
+    import numpy as np
+
+    scalar = _lie(_per_dim_k(None, 7.0), tmp_path, "a")
+    same = _lie(_per_dim_k([7.0, 7.0], 7.0), tmp_path, "b")
+    np.testing.assert_array_equal(scalar.cells.lie_lo, same.cells.lie_lo)
+    zero = _lie(_per_dim_k(None, 0.0), tmp_path, "c")
+    override = _lie(_per_dim_k([0.0, 0.0], 1e6), tmp_path, "d")
+    np.testing.assert_array_equal(zero.cells.lie_lo, override.cells.lie_lo)
+    one = _lie(_per_dim_k([0.0, 500.0], 0.0), tmp_path, "e")
+    both = _lie(_per_dim_k([500.0, 500.0], 0.0), tmp_path, "f")
+    assert (one.cells.lie_lo < zero.cells.lie_lo).all()
+    assert (both.cells.lie_lo < one.cells.lie_lo).all()
+    s = override.predicate.sampled
+    assert s is not None
+    dims = override.problem.dims
+    assert {f"second_order_bound_per_dim[{d}]" for d in dims} <= set(s.constants)
+    assert "second_order_bound_per_dim" not in s.constants
+
+
+def test_per_dimension_second_order_bound_needs_one_value_per_dimension(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    bad = _per_dim_k([1.0], 1.0)
+    q = tmp_path / "q.json"
+    emit_queries(bad, q)
+    ts = answer(bad, q.read_bytes())
+    with pytest.raises(InputError, match="second_order_bound_per_dim has 1 values"):
+        check_sampled(bad, ts.model_dump_json().encode(), Settings(workers=1))
+
+
+def test_sampled_report_says_there_is_no_refinement(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from abfcert.report import render_html
+
+    res = _lie(_candidate(), tmp_path, "r")
+    html, _ = render_html(res.statement, candidate=None, signature=None)
+    assert "no refinement" in html
