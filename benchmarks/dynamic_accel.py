@@ -103,6 +103,7 @@ def main() -> None:
         "seconds": a.seconds,
         "starts_per_case": a.starts,
         "preset_accel_bound": dict(DYNAMIC_SAMPLED)["accel_bound"],
+        "preset_accel_bound_per_dim": list(dict(DYNAMIC_SAMPLED)["accel_bound_per_dim"]),
         "rows": rows,
         "max_over_all": [float(v) for v in worst],
         "wall_seconds": round(time.perf_counter() - t0, 1),
@@ -114,7 +115,8 @@ def main() -> None:
             f"{r['max'][1]:9.2f}  {r['p99_9'][0]:10.2f}  {r['p99_9'][1]:10.2f}"
         )
     print(
-        f"largest: d̈_e {worst[0]:.2f}, θ̈_e {worst[1]:.2f} (the preset's one L: "
+        f"largest: d̈_e {worst[0]:.2f}, θ̈_e {worst[1]:.2f} (the preset's L_j: "
+        f"{', '.join(f'{v:g}' for v in res['preset_accel_bound_per_dim'])}; its one L: "
         f"{res['preset_accel_bound']:g}); {res['wall_seconds']} s"
     )
     a.out.write_text(json.dumps(res, indent=1) + "\n")

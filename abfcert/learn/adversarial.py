@@ -81,7 +81,8 @@ class BarrierConfig:
     # partial observation (ignored when the barrier reads every state)
     loop_check: str = "interval"  # the quick check of the rounds: interval or sampled
     hidden_box: HiddenBoxConfig = field(default_factory=HiddenBoxConfig)
-    sampled_constants: tuple[tuple[str, float], ...] = ()
+    # the sampled mode's constants (name, value): a float, or one per barrier dimension
+    sampled_constants: tuple[tuple[str, float | tuple[float, ...]], ...] = ()
     lie_over_hidden: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # a fixed H
     full_states_limit: int = 20_000
     lie_on_counterexamples: bool = False  # the Lie term on every counterexample (barrier.py)
@@ -132,7 +133,9 @@ class BarrierConfig:
         if "hidden_box" in d:
             d["hidden_box"] = HiddenBoxConfig(**d["hidden_box"])
         if "sampled_constants" in d:
-            d["sampled_constants"] = tuple(tuple(p) for p in d["sampled_constants"])
+            d["sampled_constants"] = tuple(
+                (k, tuple(v) if isinstance(v, list) else v) for k, v in d["sampled_constants"]
+            )
         for key in ("lie_over_hidden", "synthesis_init"):
             if d.get(key) is not None:
                 d[key] = tuple(tuple(v) for v in d[key])

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from typing import Any
 
@@ -48,7 +49,7 @@ def build(
     hidden: tuple[np.ndarray, np.ndarray] | None = None,
     full_states: np.ndarray | None = None,
     full_states_limit: int = 20_000,
-    sampled_constants: dict[str, float] | None = None,
+    sampled_constants: Mapping[str, float | Sequence[float]] | None = None,
     hold_dt: float | None = None,
     precision: str | None = None,
 ) -> dict[str, Any]:
@@ -82,7 +83,10 @@ def build(
         }
     mode: dict[str, Any] = {"kind": "interval"}
     if sampled_constants is not None:
-        mode["sampled"] = dict(sampled_constants)
+        mode["sampled"] = {
+            k: v if isinstance(v, float | int) else [float(x) for x in v]
+            for k, v in sampled_constants.items()
+        }
     if controller.get("kind") == "external":  # nothing to bound: estimated from transitions
         if sampled_constants is None:
             raise ValueError("an external controller needs the sampled mode's constants")

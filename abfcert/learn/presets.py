@@ -17,17 +17,28 @@ from abfcert.learn.sampling import SafeConfig
 SYSTEMS = ("kinematic", "dynamic", "dynamic5")  # built-in equations; TORCS: abfcert.torcs.barrier
 
 # The sampled mode's constants for the dynamic row (paper §V-a; the checker compares L with
-# the largest |J f| in the transitions and flags an excess): Δt = 2 ms transitions from the
-# driver (f̂ is bloated by LΔt: the env's 10 ms would add 0.1 m/s to every component); δ for
+# the largest |J f| in the transitions and flags an excess): Δt = 0.5 ms transitions from the
+# driver (f̂ is bloated by LΔt: the env's 10 ms would add 0.12 m/s to ḋ_e; 2 ms, the value
+# until the per-dimension constants, cost 1.8 points of the estimate, measured); δ for
 # the Jacobian samples; L ≥ ‖ẍ‖ over the observed dimensions (the checker's estimate
 # max |J f| from the transitions reached 10.5 at the boundary cells with L = 10, flagged:
 # hence 12); K bounds the second derivatives of the observed f
 # (|∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 14).
+# Beyond the paper, one L and one K per observed component (the checker bloats component j by
+# L_j Δt and its second-order terms by K_j): benchmarks/dynamic_accel.py measures
+# |d̈_e| ≤ 9.64 and |θ̈_e| ≤ 3.62 along the continuous loop (hidden rates included), and
+# L_j = (12, 4.5) keeps the one L's margin of ≈ 1.25 over each. With the hidden state fixed
+# over a cell (as the queries are), K_j bounds the entries of each observed component's
+# Hessian in (d_e, θ_e): for ḋ_e only ∂²/∂θ_e² ≠ 0, ≤ V := √(v_x² + v_y²) ≤ 14.3 (hence 15);
+# for θ̇_e = r − κ g/(1 − κ d_e), g = v_x cos θ_e − v_y sin θ_e, the largest is
+# |κ g''|/(1 − κ d_e) ≤ 0.02 V / 0.94 ≤ 0.31 (∂²/∂d_e∂θ_e ≤ κ² V / 0.94² ≤ 0.007; hence 0.35).
 DYNAMIC_SAMPLED = (
-    ("dt", 0.002),
+    ("dt", 0.0005),
     ("jacobian_step", 0.001),
     ("accel_bound", 12.0),
     ("second_order_bound", 15.0),
+    ("accel_bound_per_dim", (12.0, 4.5)),
+    ("second_order_bound_per_dim", (15.0, 0.35)),
 )
 
 
@@ -38,12 +49,16 @@ DYNAMIC_SAMPLED = (
 # L = 280, and Δt = 0.5 ms keeps the bloat LΔt at 0.14; K bounds the second derivatives of
 # f at fixed controls: |∂²ḋ_e/∂θ_e²| = |v sin θ_e| ≤ 30.3, the others ≤ 1 (hence 31). The
 # closed loop's own curvature (the MPC law is piecewise affine, not C²) is not in K: one more
-# reason the result is an estimate.
+# reason the result is an estimate. Beyond the paper, one K per component (the Hessian's
+# largest entry in (d_e, θ_e, v)): ḋ_e as above (31); θ̇_e = v tan δ / L − κ v cos θ_e/(1 − κ d_e)
+# has |∂²/∂θ_e²| = |κ v cos θ_e|/(1 − κ d_e) ≤ 0.02·36/0.94 ≤ 0.77, the others ≤ 0.02
+# (hence 0.8); v̇ = a is constant at fixed controls (0).
 KINEMATIC_SAMPLED = (
     ("dt", 0.0005),
     ("jacobian_step", 0.001),
     ("accel_bound", 280.0),
     ("second_order_bound", 31.0),
+    ("second_order_bound_per_dim", (31.0, 0.8, 0.0)),
 )
 
 # The sampled mode's constants for TORCS (paper §V-a), with how each is obtained:

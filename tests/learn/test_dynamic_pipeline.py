@@ -58,6 +58,9 @@ def test_candidate_is_over_the_observed_errors_with_a_hidden_box(
     assert 6.0 <= cand.hidden.lo[0] < cand.hidden.hi[0] <= 14.0  # v_x away from the pole
     assert [m.source for m in cand.controller.inputs][-1] == "kappa"
     assert cand.mode.kind == "interval" and cand.mode.sampled is not None
+    # the preset's per-component constants reach the candidate (and so its sampled check)
+    assert cand.mode.sampled.accel_bound_per_dim == [12.0, 4.5]
+    assert cand.mode.sampled.second_order_bound_per_dim == [15.0, 0.35]
     fs = cand.samples.full_states
     assert fs is not None and fs.dims == list(DYNAMIC.states) and fs.points
     # recorded states only: every one is a state of the run's recorded set
@@ -78,6 +81,7 @@ def test_rounds_log_the_hidden_box_and_both_final_checks_ran(
     s, i = res.final_sampled.predicate, res.final.predicate
     assert s.settings.mode == "sampled" and s.verdict.evidence == "estimated"
     assert s.sampled is not None and s.sampled.queried_cells > 0
+    assert s.sampled.constants["second_order_bound_per_dim[theta_e]"] == 0.35
     assert i.settings.mode == "interval" and i.hidden.applies
     assert i.verdict.evidence in ("proved", "conditional")
     assert {"final_sampled_check", "final_check"} <= set(res.stage_seconds)
@@ -156,3 +160,15 @@ def test_cli_all_in_one_for_the_dynamic_system(tmp_path: Path) -> None:
     assert "sampled-mode estimate" in r.output and "hidden box H" in r.output
     policy = json.loads(out.with_suffix(".policy.json").read_text())
     assert policy["training"]["env"]["id"] == "abfcert/DynamicPathTracking-v0"
+
+
+def test_the_full_preset_survives_its_run_folder_record() -> None:
+    """A resumed run reads its configuration back from JSON: per-dimension constants come
+    back as the tuples they were (a list would make the config unequal and unhashable)."""
+    from abfcert.learn import presets
+    from abfcert.learn.adversarial import BarrierConfig
+
+    cfg = presets.full(0, 2, "dynamic").barrier
+    back = BarrierConfig.from_json(json.loads(json.dumps(cfg.to_json())))
+    assert back == cfg
+    assert dict(back.sampled_constants)["accel_bound_per_dim"] == (12.0, 4.5)
