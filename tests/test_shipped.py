@@ -21,7 +21,7 @@ SHIPPED = [
 ]
 
 
-# Sampled certificates whose transitions are too large to ship (146,352 of them, 20 MB): the
+# Sampled certificates whose transitions are too large to ship (142,312 of them, 19 MB): the
 # documented driver regenerates them bit for bit (``check --emit-queries`` then ``drive``
 # with these substeps), and the recheck compares their digest with the certificate's.
 REGENERATED = {"baselines/kinematic-mpc/sampled.cert.json": 2}
