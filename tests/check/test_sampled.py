@@ -150,10 +150,21 @@ def test_partial_observation_claim_names_the_nearest_recorded_state(tmp_path) ->
     assert "every hidden state in H" in interval.claim.text
 
 
-def _per_dim(per: list[float] | None, accel: float) -> bytes:
-    c = json.loads(_candidate(accel))
+# (per-dimension field, the scalar it overrides, a value large enough to move every bound)
+PER_DIM = [
+    ("accel_bound_per_dim", "accel_bound", 50.0),
+    ("second_order_bound_per_dim", "second_order_bound", 500.0),
+]
+
+
+def _per_dim(field: str, per: list[float] | None, value: float) -> bytes:
+    """The test candidate with every sampled constant but Δt and δ zero, ``value`` for the
+    scalar ``field`` overrides and ``per`` for ``field`` (absent when None)."""
+    scalar = dict((f, s) for f, s, _ in PER_DIM)[field]
+    c = json.loads(_candidate(0.0))
+    c["mode"]["sampled"].update({s: 0.0 for _, s, _ in PER_DIM}, **{scalar: value})
     if per is not None:
-        c["mode"]["sampled"]["accel_bound_per_dim"] = per
+        c["mode"]["sampled"][field] = per
     return to_bytes(c)
 
 
@@ -164,81 +175,46 @@ def _lie(cand: bytes, tmp_path, name: str):  # type: ignore[no-untyped-def]
     return check_sampled(cand, ts.model_dump_json().encode(), Settings(workers=1))
 
 
-def test_per_dimension_accel_bound(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    """One L_j per barrier dimension replaces the one L: equal values give bit-identical
-    bounds, and the per-dimension values (not the scalar) are what bloats f."""
+@pytest.mark.parametrize(("field", "scalar", "big"), PER_DIM)
+def test_per_dimension_constants(tmp_path, field: str, scalar: str, big: float) -> None:  # type: ignore[no-untyped-def]
+    """One L_j (or K_j) per barrier dimension replaces the one L (K) in component j: equal
+    values give bit-identical bounds, and the per-dimension values, not the scalar, decide."""
     import numpy as np
 
-    scalar = _lie(_per_dim(None, 3.0), tmp_path, "a")
-    same = _lie(_per_dim([3.0, 3.0], 3.0), tmp_path, "b")
-    np.testing.assert_array_equal(scalar.cells.lie_lo, same.cells.lie_lo)
-    zero = _lie(_per_dim(None, 0.0), tmp_path, "c")
-    override = _lie(_per_dim([0.0, 0.0], 1e6), tmp_path, "d")
+    def lie(per: list[float] | None, value: float, name: str):  # type: ignore[no-untyped-def]
+        return _lie(_per_dim(field, per, value), tmp_path, name)
+
+    np.testing.assert_array_equal(
+        lie(None, 3.0, "a").cells.lie_lo, lie([3.0, 3.0], 3.0, "b").cells.lie_lo
+    )
+    zero = lie(None, 0.0, "c")
+    override = lie([0.0, 0.0], 1e6, "d")
     np.testing.assert_array_equal(zero.cells.lie_lo, override.cells.lie_lo)
-    # one component at a time: a large L on a single dimension lowers every bound, less than
-    # the same L on both
-    one = _lie(_per_dim([0.0, 50.0], 0.0), tmp_path, "e")
-    both = _lie(_per_dim([50.0, 50.0], 0.0), tmp_path, "f")
+    # one component at a time: a large value on a single dimension lowers every bound, less
+    # than the same value on both
+    one = lie([0.0, big], 0.0, "e")
+    both = lie([big, big], 0.0, "f")
     assert (one.cells.lie_lo < zero.cells.lie_lo).all()
     assert (both.cells.lie_lo < one.cells.lie_lo).all()
     s = override.predicate.sampled
     assert s is not None
     dims = override.problem.dims
-    assert {f"accel_bound_per_dim[{d}]" for d in dims} <= set(s.constants)
-    assert (
-        "accel_bound_per_dim"
-        not in _lie(_per_dim(None, 1.0), tmp_path, "g").predicate.sampled.constants
-    )  # type: ignore[union-attr]
-    assert [c.name.split(" vs")[0] for c in s.constant_checks] == [
-        f"accel_bound_per_dim L[{d}]" for d in dims
-    ]
+    assert {f"{field}[{d}]" for d in dims} <= set(s.constants) and field not in s.constants
+    assert not any(k.startswith(field) for k in zero.predicate.sampled.constants)  # type: ignore[union-attr]
+    names = [c.name.split(" vs")[0] for c in s.constant_checks]
+    if field == "accel_bound_per_dim":  # each L_j is compared with the data's |(J f)_j|
+        assert names == [f"accel_bound_per_dim L[{d}]" for d in dims]
+    else:
+        assert names == ["accel_bound L"]
 
 
-def test_per_dimension_accel_bound_needs_one_value_per_dimension(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    bad = _per_dim([1.0, 1.0, 1.0], 1.0)
+@pytest.mark.parametrize("field", [f for f, _, _ in PER_DIM])
+def test_per_dimension_constants_need_one_value_per_dimension(tmp_path, field: str) -> None:  # type: ignore[no-untyped-def]
+    bad = _per_dim(field, [1.0, 1.0, 1.0], 1.0)
     q = tmp_path / "q.json"
     emit_queries(bad, q)
     ts = answer(bad, q.read_bytes())
-    with pytest.raises(InputError, match="accel_bound_per_dim has 3 values"):
-        check_sampled(bad, ts.model_dump_json().encode(), Settings(workers=1))
-
-
-def _per_dim_k(per: list[float] | None, k: float) -> bytes:
-    c = json.loads(_candidate(0.0))
-    c["mode"]["sampled"]["second_order_bound"] = k
-    if per is not None:
-        c["mode"]["sampled"]["second_order_bound_per_dim"] = per
-    return to_bytes(c)
-
-
-def test_per_dimension_second_order_bound(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    """One K_j per barrier dimension replaces the one K in component j's second-order terms:
-    equal values are bit-identical to the scalar, and the per-dimension values decide."""
-    import numpy as np
-
-    scalar = _lie(_per_dim_k(None, 7.0), tmp_path, "a")
-    same = _lie(_per_dim_k([7.0, 7.0], 7.0), tmp_path, "b")
-    np.testing.assert_array_equal(scalar.cells.lie_lo, same.cells.lie_lo)
-    zero = _lie(_per_dim_k(None, 0.0), tmp_path, "c")
-    override = _lie(_per_dim_k([0.0, 0.0], 1e6), tmp_path, "d")
-    np.testing.assert_array_equal(zero.cells.lie_lo, override.cells.lie_lo)
-    one = _lie(_per_dim_k([0.0, 500.0], 0.0), tmp_path, "e")
-    both = _lie(_per_dim_k([500.0, 500.0], 0.0), tmp_path, "f")
-    assert (one.cells.lie_lo < zero.cells.lie_lo).all()
-    assert (both.cells.lie_lo < one.cells.lie_lo).all()
-    s = override.predicate.sampled
-    assert s is not None
-    dims = override.problem.dims
-    assert {f"second_order_bound_per_dim[{d}]" for d in dims} <= set(s.constants)
-    assert "second_order_bound_per_dim" not in s.constants
-
-
-def test_per_dimension_second_order_bound_needs_one_value_per_dimension(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    bad = _per_dim_k([1.0], 1.0)
-    q = tmp_path / "q.json"
-    emit_queries(bad, q)
-    ts = answer(bad, q.read_bytes())
-    with pytest.raises(InputError, match="second_order_bound_per_dim has 1 values"):
+    with pytest.raises(InputError, match=f"{field} has 3 values"):
         check_sampled(bad, ts.model_dump_json().encode(), Settings(workers=1))
 
 
