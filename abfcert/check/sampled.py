@@ -9,8 +9,8 @@ transition at ``a + δ e_i``; and over the cell ``|x − a| ≤ r``
 with ``L`` the asserted bound on ‖ẍ‖ (the finite difference in time) and ``K`` on the second
 derivatives of f (the linearisation and the finite-difference Jacobian), hulled over the
 vertices of W. Beyond the paper, ``accel_bound_per_dim`` and ``second_order_bound_per_dim``
-replace L and K in component j by L_j and K_j. Hidden dimensions of the queries come from the nearest recorded full state
-(§IV-c). As in the paper there is no refinement. The checker never runs a simulator: it writes
+replace L and K in component j by L_j and K_j. Hidden dimensions of the queries come from the
+nearest recorded full state (§IV-c). As in the paper there is no refinement. The checker never runs a simulator: it writes
 a :class:`QuerySet`; a driver answers with a :class:`TransitionSet`.
 """
 
