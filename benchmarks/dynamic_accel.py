@@ -30,32 +30,24 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "dynamic_accel.json"
-POLICY = ROOT / "certificates" / "dynamic" / "policy.json"
+CANDIDATE = ROOT / "certificates" / "dynamic" / "candidate.json"  # its controller: the policy
 
 
 def second_derivatives(
-    f: Any, pol: Any, starts: np.ndarray, kappa: float, steps: int, h: float
+    loop: Any, starts: np.ndarray, kappa: float, steps: int, h: float
 ) -> np.ndarray:
-    """|ẍ| of (d_e, θ_e) at every step of every live run of the loop f(x, pol(x, κ), κ),
-    shape (K, 2)."""
+    """|ẍ| of (d_e, θ_e) at every step of every live run of the continuous closed loop
+    (:class:`abfcert.learn.consistency.Loop`, κ held), shape (K, 2)."""
     from abfcert.learn.instance import DYNAMIC
 
-    k = np.full((starts.shape[0], 1), kappa)
-
-    def loop(x: np.ndarray) -> np.ndarray:
-        return f(x, pol(x, k), k)  # type: ignore[no-any-return]
-
+    k = np.full(starts.shape[0], kappa)
     x = np.array(starts, dtype=np.float64)
     alive = DYNAMIC.in_domain(x) & ~DYNAMIC.unsafe(x)
-    fx = loop(x)
+    fx = loop.field(x, k)
     out = []
     for _ in range(steps):
-        k1 = fx
-        k2 = loop(x + 0.5 * h * k1)
-        k3 = loop(x + 0.5 * h * k2)
-        k4 = loop(x + h * k3)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        f_next = loop(x)
+        x = loop.step(x, k, h)
+        f_next = loop.field(x, k)
         alive &= DYNAMIC.in_domain(x) & ~DYNAMIC.unsafe(x)
         out.append(np.abs(f_next[alive, :2] - fx[alive, :2]) / h)
         fx = f_next
@@ -63,10 +55,9 @@ def second_derivatives(
 
 
 def main() -> None:
+    from abfcert.learn.consistency import Loop
     from abfcert.learn.instance import DYNAMIC
-    from abfcert.learn.policy import controller, load_policy
     from abfcert.learn.presets import DYNAMIC_SAMPLED, DYNAMIC_SYNTHESIS_WIDE
-    from abfcert.systems.simulate import rhs
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--starts", type=int, default=300, help="per box and κ extreme")
@@ -74,8 +65,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     a = ap.parse_args()
     h = 1e-3
-    f = rhs(DYNAMIC.model())
-    pol = controller(load_policy(POLICY), DYNAMIC)
+    loop = Loop(json.loads(CANDIDATE.read_text()), DYNAMIC)
     rng = np.random.default_rng(0)
     boxes = {
         "initial set": (DYNAMIC.initial_lo, DYNAMIC.initial_hi),
@@ -86,7 +76,7 @@ def main() -> None:
     for name, (lo, hi) in boxes.items():
         for kappa in (DYNAMIC.kappa[0], DYNAMIC.kappa[1]):
             starts = rng.uniform(lo, hi, size=(a.starts, 5))
-            dd = second_derivatives(f, pol, starts, kappa, round(a.seconds / h), h)
+            dd = second_derivatives(loop, starts, kappa, round(a.seconds / h), h)
             rows.append(
                 {
                     "box": name,

@@ -10,8 +10,8 @@ with ``L`` the asserted bound on ‖ẍ‖ (the finite difference in time) and `
 derivatives of f (the linearisation and the finite-difference Jacobian), hulled over the
 vertices of W. Beyond the paper, ``accel_bound_per_dim`` and ``second_order_bound_per_dim``
 replace L and K in component j by L_j and K_j. Hidden dimensions of the queries come from the
-nearest recorded full state (§IV-c). As in the paper there is no refinement. The checker never runs a simulator: it writes
-a :class:`QuerySet`; a driver answers with a :class:`TransitionSet`.
+nearest recorded full state (§IV-c). As in the paper there is no refinement. The checker never
+runs a simulator: it writes a :class:`QuerySet`; a driver answers with a :class:`TransitionSet`.
 """
 
 from __future__ import annotations
@@ -207,11 +207,6 @@ def _per_component(inp: _Inputs, name: str) -> F64:
     return out
 
 
-def _accel_terms(inp: _Inputs) -> F64:
-    """L_j Δt for every state component: the one L, or L_j on the barrier's dimensions."""
-    return _per_component(inp, "accel_bound_per_dim") * inp.constants.dt
-
-
 def _answers(inp: _Inputs, q_states: F64) -> tuple[F64, F64, F64]:
     """Per query: the finite-difference velocity ``(s′ − s)/Δt`` and start state of its first
     answer within ``max_query_distance`` (NaN otherwise), and that answer's distance."""
@@ -273,7 +268,7 @@ def _estimate_f(inp: _Inputs, lo: F64, hi: F64, f_hat: F64, start: F64, n_v: int
     # per cell and component (C, n): L_j Δt + ½K_j(Σr)² + ½K_j δ Σr, summed in that order
     # (with one K every product is the scalar formula's, bit for bit)
     bloat = (
-        _accel_terms(inp)[None, :]
+        (_per_component(inp, "accel_bound_per_dim") * sc.dt)[None, :]
         + half_k[None, :] * (rs**2)[:, None]
         + (half_k * sc.jacobian_step)[None, :] * rs[:, None]
     )
@@ -318,8 +313,8 @@ def _sampled_record(
     ]
     constants = {k: float(v) for k, v in sc.model_dump(exclude=set(_PER_DIM)).items()}
     for name in _PER_DIM:
-        for d, v in zip(p.dims, getattr(sc, name) or (), strict=False):
-            constants[f"{name}[{d}]"] = float(v)
+        if (per := getattr(sc, name)) is not None:  # its length was checked on loading
+            constants.update({f"{name}[{d}]": float(v) for d, v in zip(p.dims, per, strict=True)})
     finite = np.isfinite(dist)
     return cm.Sampled(
         transitions_sha256=sha256_hex(transitions_bytes),
