@@ -77,22 +77,12 @@ HIDDEN_CHUNK = 512
 """Base cells per hidden-state task (each cell's face proofs depend on that cell only)."""
 
 
-def run_hidden(
-    candidate_bytes: bytes,
-    problem: Problem,
-    grid: Grid,
-    s: Settings,
-    cells: np.ndarray,
-    engine: Engine | None = None,
-) -> HiddenResult:
-    """:func:`~abfcert.check.hidden.check_hidden` over ``cells``, chunked on ``engine``; the
-    counts are sums over chunks, so they do not depend on the chunking."""
+def run_hidden(runner: Runner, cells: np.ndarray) -> HiddenResult:
+    """:func:`~abfcert.check.hidden.check_hidden` over ``cells``, chunked on ``runner`` (the
+    one the cells ran on, so its workers are reused); the counts are sums over chunks, so they
+    do not depend on the chunking."""
     tasks = [cells[a : a + HIDDEN_CHUNK] for a in range(0, cells.size, HIDDEN_CHUNK)]
-    runner = (engine or PoolRunner)(candidate_bytes, Compiled(problem, grid, s))
-    try:
-        parts = runner.map(hidden_task, tasks)
-    finally:
-        runner.close()
+    parts = runner.map(hidden_task, tasks)
     return HiddenResult(
         all(h.proved for h in parts),
         sum(h.faces_checked for h in parts),
@@ -251,29 +241,23 @@ def _tally(progress: Progress | None, sizes: list[int]) -> Done | None:
 
 
 def run_cells(
-    candidate_bytes: bytes,
-    problem: Problem,
+    runner: Runner,
     grid: Grid,
     s: Settings,
     progress: Progress | None = None,
     stage: Callable[[str], None] | None = None,
-    engine: Engine | None = None,
 ) -> ChunkResult:
     """The cell pipeline over every cell of ``grid``: steps 1, 2, 5 chunk by chunk, then the
-    refinement and search of the cells left open, in groups; on ``engine`` (default: the
-    process pool of ``s.workers`` processes). Fails loudly unless every cell was decided, and
-    every open cell refined, exactly once."""
+    refinement and search of the cells left open, in groups; on ``runner`` (the caller makes
+    it from an engine and closes it). Fails loudly unless every cell was decided, and every
+    open cell refined, exactly once."""
     total = grid.n_cells
     chunk = int(s.chunk_size) if s.chunk_size > 0 else auto_chunk(grid)
     bounds = [(a, min(a + chunk, total)) for a in range(0, total, chunk)]
-    runner = (engine or PoolRunner)(candidate_bytes, Compiled(problem, grid, s))
-    try:
-        parts = runner.map(chunk_task, bounds, _tally(progress, [b - a for a, b in bounds]))
-        cells = merge(parts, grid.n_dims)
-        every_cell_once(cells.index, total)
-        refine_open(cells, s, runner, progress, stage)
-    finally:
-        runner.close()
+    parts = runner.map(chunk_task, bounds, _tally(progress, [b - a for a, b in bounds]))
+    cells = merge(parts, grid.n_dims)
+    every_cell_once(cells.index, total)
+    refine_open(cells, s, runner, progress, stage)
     return cells
 
 

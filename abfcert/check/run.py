@@ -19,7 +19,7 @@ from abfcert.check.cells import ChunkResult
 from abfcert.check.condition import interior_failures
 from abfcert.check.decisions import decode_decisions
 from abfcert.check.grid import Grid
-from abfcert.check.pool import Engine, Progress, run_cells, run_hidden
+from abfcert.check.pool import Compiled, Engine, PoolRunner, Progress, run_cells, run_hidden
 from abfcert.check.preconditions import check_preconditions
 from abfcert.check.problem import ExternalPolicy, Problem, compile_candidate
 from abfcert.check.sections import boundary_status
@@ -98,33 +98,36 @@ def check_candidate(
     pre = check_preconditions(p)
     st.done("preconditions")
 
-    st.start("cells")
-    cells = run_cells(candidate_bytes, p, grid, s, progress, stage, engine)
-    st.done("cells")
+    runner = (engine or PoolRunner)(candidate_bytes, Compiled(p, grid, s))
+    try:  # one runner for the cells and the hidden-state proofs: the workers compile once
+        st.start("cells")
+        cells = run_cells(runner, grid, s, progress, stage)
+        st.done("cells")
 
-    st.start("separation")
-    unsafe = [
-        check_box(p, grid, s, b, i, unsafe=True, status=cells.status)
-        for i, b in enumerate(cand.unsafe)
-    ]
-    initial = [
-        check_box(p, grid, s, b, i, unsafe=False, status=cells.status)
-        for i, b in enumerate(cand.initial)
-    ]
-    st.done("separation")
+        st.start("separation")
+        unsafe = [
+            check_box(p, grid, s, b, i, unsafe=True, status=cells.status)
+            for i, b in enumerate(cand.unsafe)
+        ]
+        initial = [
+            check_box(p, grid, s, b, i, unsafe=False, status=cells.status)
+            for i, b in enumerate(cand.initial)
+        ]
+        st.done("separation")
 
-    gamma_failures = 0
-    if p.gamma is not None:
-        st.start("γ condition inside")
-        gamma_failures = interior_failures(p, grid, s, cells.index[cells.status == INSIDE])[0]
-        st.done("gamma")
+        gamma_failures = 0
+        if p.gamma is not None:
+            st.start("γ condition inside")
+            gamma_failures = interior_failures(p, grid, s, cells.index[cells.status == INSIDE])[0]
+            st.done("gamma")
 
-    hidden = None
-    if p.hidden:
-        st.start("hidden states")
-        live = cells.index[np.nonzero(cells.status != OUTSIDE)[0]]
-        hidden = run_hidden(candidate_bytes, p, grid, s, live, engine)
-        st.done("hidden")
+        hidden = None
+        if p.hidden:
+            st.start("hidden states")
+            hidden = run_hidden(runner, cells.index[np.nonzero(cells.status != OUTSIDE)[0]])
+            st.done("hidden")
+    finally:
+        runner.close()
 
     outcome = payload.Outcome(
         cand, candidate_bytes, p, grid, s, pre, cells, unsafe, initial, hidden, gamma_failures
