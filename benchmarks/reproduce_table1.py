@@ -266,7 +266,8 @@ def main() -> None:
     if args.candidate is None:
         if args.train_policy:
             t = time.perf_counter()
-            block, log = train_policy(pre.policy, pre.instance)
+            pcfg = presets.full(presets.POLICY_SEED[system], 1, system).policy
+            block, log = train_policy(pcfg, pre.instance)
             save_policy(
                 args.policy,
                 block,

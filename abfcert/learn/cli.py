@@ -225,7 +225,12 @@ def _barrier_stage(
     help="reuse a trained policy instead of training one",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="barrier seed")
-@click.option("--policy-seed", type=int, default=1, show_default=True, help="SAC seed")
+@click.option(
+    "--policy-seed",
+    type=int,
+    default=None,
+    help="SAC seed [default: the shipped policy's: kinematic 1, dynamic 5]",
+)
 @click.option(
     "--policy-steps",
     type=click.IntRange(1000, None),
@@ -242,7 +247,7 @@ def train(
     output: str | None,
     policy_path: str | None,
     seed: int,
-    policy_seed: int,
+    policy_seed: int | None,
     policy_steps: int | None,
     run_dir: str | None,
     workers: int,
@@ -261,7 +266,10 @@ def train(
         block = load_policy(Path(policy_path))
     else:
         pol = Path(output).with_suffix(".policy.json")
-        block = _policy_stage(pol, policy_steps, policy_seed, toy, sysname)
+        from abfcert.learn.presets import POLICY_SEED
+
+        seed_ = POLICY_SEED[sysname] if policy_seed is None else policy_seed
+        block = _policy_stage(pol, policy_steps, seed_, toy, sysname)
     _barrier_stage(
         block,
         Path(output),

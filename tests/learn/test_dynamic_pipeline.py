@@ -172,3 +172,14 @@ def test_the_full_preset_survives_its_run_folder_record() -> None:
     back = BarrierConfig.from_json(json.loads(json.dumps(cfg.to_json())))
     assert back == cfg
     assert dict(back.sampled_constants)["accel_bound_per_dim"] == (12.0, 4.5)
+
+
+@pytest.mark.parametrize("system", ["kinematic", "dynamic"])
+def test_the_default_policy_seed_is_the_shipped_policys(system: str) -> None:
+    """`abfcert train` with no --policy-seed retrains the shipped policy: the seed its file
+    records is the preset's."""
+    from abfcert.learn.presets import POLICY_SEED
+
+    root = Path(__file__).resolve().parents[2]
+    command = json.loads((root / "certificates" / system / "policy.json").read_text())["command"]
+    assert f"--seed {POLICY_SEED[system]} " in f"{command} "
