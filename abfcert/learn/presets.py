@@ -26,8 +26,9 @@ SYSTEMS = ("kinematic", "dynamic", "dynamic5")  # built-in equations; TORCS: abf
 # (|∂²ḋ_e/∂θ_e²| = |v_x sin θ_e + v_y cos θ_e| ≤ 14).
 # Beyond the paper, one L and one K per observed component (the checker bloats component j by
 # L_j Δt and its second-order terms by K_j): benchmarks/dynamic_accel.py measures
-# |d̈_e| ≤ 9.64 and |θ̈_e| ≤ 3.62 along the continuous loop (hidden rates included), and
-# L_j = (12, 4.5) keeps the one L's margin of ≈ 1.25 over each. With the hidden state fixed
+# |d̈_e| ≤ 9.64 and |θ̈_e| ≤ 3.62 along the continuous loop (hidden rates included) of the
+# seed-1 policy, and L_j = (12, 4.5) keeps the one L's margin of ≈ 1.25 over each; on the
+# shipped seed-5 policy 9.80 and 2.90 (margins 1.22, 1.55). With the hidden state fixed
 # over a cell (as the queries are), K_j bounds the entries of each observed component's
 # Hessian in (d_e, θ_e): for ḋ_e only ∂²/∂θ_e² ≠ 0, ≤ V := √(v_x² + v_y²) ≤ 14.3 (hence 15);
 # for θ̇_e = r − κ g/(1 − κ d_e), g = v_x cos θ_e − v_y sin θ_e, the largest is
