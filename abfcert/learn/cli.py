@@ -268,8 +268,8 @@ def train(
         pol = Path(output).with_suffix(".policy.json")
         from abfcert.learn.presets import POLICY_SEED
 
-        seed_ = POLICY_SEED[sysname] if policy_seed is None else policy_seed
-        block = _policy_stage(pol, policy_steps, seed_, toy, sysname)
+        sac_seed = POLICY_SEED[sysname] if policy_seed is None else policy_seed
+        block = _policy_stage(pol, policy_steps, sac_seed, toy, sysname)
     _barrier_stage(
         block,
         Path(output),
