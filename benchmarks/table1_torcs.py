@@ -100,7 +100,7 @@ def run(args: Any, root: Path) -> dict[str, Any]:
 
     from abfcert.learn.presets import torcs_barrier
     from abfcert.torcs import perturbed
-    from abfcert.torcs.barrier import RowConfig, TorcsSource, run_row, torcs_instance
+    from abfcert.torcs.barrier import RowConfig, TorcsSource, at_step, run_row, torcs_instance
     from abfcert.torcs.rowcheck import simulator_exits
 
     torch.set_num_threads(1)
@@ -127,8 +127,8 @@ def run(args: Any, root: Path) -> dict[str, Any]:
         n_s, n_u = br.prepare_stats["n_safe_recorded"], br.prepare_stats["n_unsafe_knn"]
     else:
         data = args.candidate.read_bytes()
-        rec = perturbed.load(str(args.run_dir / "torcs-train.npz"))
-        hold = perturbed.load(str(args.run_dir / "torcs-train-holdout.npz"))
+        rec = at_step(perturbed.load(str(args.run_dir / "torcs-train.npz")), row)
+        hold = at_step(perturbed.load(str(args.run_dir / "torcs-train-holdout.npz")), row)
         inst = torcs_instance(rec, row)
         src = TorcsSource(inst, rec, hold, row, block)
         from abfcert.learn.runfolder import RunFolder

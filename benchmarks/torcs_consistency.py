@@ -3,7 +3,7 @@
 Records ``--runs`` perturbed runs (grid positions a quarter of the spacing off those of the
 training and held-out runs, their own seed), then for each shipped sampled-mode certificate
 of ``certificates/torcs/barrier`` (rechecked from its shipped transitions, which gives the
-per-cell decisions): every recovery (the policy alone after a noisy burst) that starts inside
+per-cell decisions): every recovery (the policy alone after a burst) that starts inside
 {B ≥ 0} is followed, and each exit from {B ≥ 0} is matched to the grid cell it crosses
 (:func:`abfcert.torcs.rowcheck.simulator_exits`). Writes
 ``benchmarks/results/torcs_consistency.json``.
@@ -19,6 +19,7 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,13 +35,15 @@ def main() -> None:
 
     from abfcert.learn.instance import TORCS
     from abfcert.learn.quickcheck import sampled_check
-    from abfcert.torcs.perturbed import PerturbConfig, record_perturbed
+    from abfcert.torcs.barrier import RowConfig
+    from abfcert.torcs.perturbed import record_perturbed
     from abfcert.torcs.policy import load
     from abfcert.torcs.rowcheck import simulator_exits
 
     load0 = os.getloadavg()[0]
     t = time.perf_counter()
-    cfg = PerturbConfig(starts=args.runs, seed=args.seed, offset=0.25)
+    # the row's own perturbations (lane changes), from other grid positions and seeds
+    cfg = replace(RowConfig().train, starts=args.runs, seed=args.seed, offset=0.25)
     rec = record_perturbed(load(ROOT / "certificates/torcs/policy.json"), cfg, say=lambda _: None)
     record_s = time.perf_counter() - t
     res: dict[str, object] = {

@@ -80,12 +80,22 @@ static int substeps_since_drive = 0;
 static long long substeps_total = 0;
 static int race_running_seen = 0;
 
+/* The path state after the first physics step of a control period: with the state the
+ * period started from, a 2 ms transition of the loop under the period's command. */
+static double fine_state[5];
+static int fine_ok = 0;
+static void path_state(double *x, tCarElt *car);
+
 static void sim_update_wrapped(tSituation *s, double dt, int telemetry)
 {
     sim_update_orig(s, dt, telemetry);
     if (!(s->_raceState & RM_RACE_RUNNING)) return;
     substeps_total++;
     substeps_since_drive++;
+    if (substeps_since_drive == 1 && s->_ncars > 0) {
+        path_state(fine_state, s->cars[0]);
+        fine_ok = 1;
+    }
     if (race_running_seen && substeps_since_drive >= 10) {
         double next = s->currentTime + dt; /* what the engine computes next */
         re->_reLastTime = next - RCM_MAX_DT_ROBOTS - 1e-9;
@@ -219,6 +229,7 @@ static void restore_slot(const snapshot *p, tCarElt *car, tSituation *s)
     step = p->step;
     memcpy(last_cmd, p->last_cmd, sizeof(last_cmd));
     substeps_since_drive = 0;
+    fine_ok = 0;
     resets++;
 }
 
@@ -263,14 +274,21 @@ static double norm_pi(double a)
 
 /* ------------------------------------------------------------------ messages ------- */
 
+/* d_e, theta_e, v_x, v_y, r in the wire order. */
+static void path_state(double *x, tCarElt *car)
+{
+    tTrkLocPos *p = &car->_trkPos;
+    x[0] = p->toMiddle;
+    x[1] = norm_pi((double)car->_yaw - (double)RtTrackSideTgAngleL(p));
+    x[2] = car->_speed_x;
+    x[3] = car->_speed_y;
+    x[4] = car->_yaw_rate;
+}
+
 static void fill_state(double *x, tCarElt *car, tSituation *s)
 {
     tTrkLocPos *p = &car->_trkPos;
-    x[ABFT_S_d_e] = p->toMiddle;
-    x[ABFT_S_theta_e] = norm_pi((double)car->_yaw - (double)RtTrackSideTgAngleL(p));
-    x[ABFT_S_v_x] = car->_speed_x;
-    x[ABFT_S_v_y] = car->_speed_y;
-    x[ABFT_S_r] = car->_yaw_rate;
+    path_state(&x[ABFT_S_d_e], car);
     x[ABFT_S_kappa] = seg_curvature(p->seg);
     x[ABFT_S_kappa_5] = curvature_ahead(p, 5);
     x[ABFT_S_kappa_10] = curvature_ahead(p, 10);
@@ -316,6 +334,7 @@ static void fill_state(double *x, tCarElt *car, tSituation *s)
     x[ABFT_S_resets] = (double)resets;
     x[ABFT_S_reset_ok] = reset_ok;
     x[ABFT_S_speed] = car->pub.speed;
+    for (int i = 0; i < 5; i++) x[ABFT_S_d_e_fine + i] = fine_ok ? fine_state[i] : NAN;
 }
 
 typedef struct {
@@ -623,6 +642,7 @@ static void drive(int, tCarElt *car, tSituation *s)
             return;
         }
         handshaken = 1;
+        fine_ok = 0; /* the hold's commands, not a period of ours */
         sim_cars = find_sim_cars(); /* allocated by the simulator once the race starts */
         reset_ok = layout_guard(car);
         step = 0;

@@ -15,7 +15,7 @@
 #include <stdint.h>
 
 #define ABFT_MAGIC 0x54464241u /* "ABFT" read as a little-endian uint32 */
-#define ABFT_VERSION 1u
+#define ABFT_VERSION 2u
 
 /* Message kinds (header.kind). */
 #define ABFT_KIND_STATE 1u   /* robot -> python: the state after a control period */
@@ -94,7 +94,12 @@ typedef struct {
     X(collision)      /* the simulator's collision bits of the last physics step */ \
     X(resets)         /* in-process resets so far */ \
     X(reset_ok)       /* 1 when the struct-layout guard passed */ \
-    X(speed)          /* |velocity| */
+    X(speed)          /* |velocity| */ \
+    X(d_e_fine)       /* d_e .. r after the first 2 ms physics step of the period that */ \
+    X(theta_e_fine)   /* just ended (NaN after a reset with no period since): a 2 ms */ \
+    X(v_x_fine)       /* transition of the loop under the period's command */ \
+    X(v_y_fine)       \
+    X(r_fine)
 
 /* The request message. */
 #define ABFT_REQUEST_FIELDS(X) \

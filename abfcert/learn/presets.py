@@ -82,8 +82,26 @@ TORCS_SAMPLED = (
 )
 
 
-def torcs_barrier(seed: int = 0, toy: bool = False) -> BarrierConfig:
-    """The TORCS row's barrier configuration (N_s = N_u = 20,000; toy: 600)."""
+# The shipped row's constants, with 2 ms transitions (abfcert.torcs.barrier.RowConfig.fine):
+# the state after the first physics step of each 20 ms period, under that period's command,
+# so the bloat is L Δt = 0.07 instead of 0.5. L re-measured on the lane-change recording:
+# the largest ‖(f̂_{t+1} − f̂_t)/20 ms‖ of consecutive 2 ms flows along the safe policy steps
+# is 34.8 (99.9 % ≤ 19.3), hence 35. (Over a period's first 2 ms and its whole 20 ms,
+# 2(f̂_20 − f̂_2)/18 ms peaks at 63.9 where d_e jumps by millimetres as the car crosses
+# from one track segment to the next, 0.04 % of steps above 25: not a rate of the car.)
+# K and the rest as above (K bounds f's curvature in the state, not the step).
+TORCS_FINE_SAMPLED = (
+    ("dt", 0.002),
+    ("jacobian_step", 0.02),
+    ("accel_bound", 35.0),
+    ("second_order_bound", 25.0),
+    ("max_query_distance", 0.5),
+)
+
+
+def torcs_barrier(seed: int = 0, toy: bool = False, fine: bool = True) -> BarrierConfig:
+    """The TORCS row's barrier configuration (N_s = N_u = 20,000; toy: 600), with the
+    sampled constants of 2 ms (``fine``) or 20 ms transitions."""
     n = 600 if toy else 20_000
     return BarrierConfig(
         seed=seed,
@@ -100,7 +118,7 @@ def torcs_barrier(seed: int = 0, toy: bool = False) -> BarrierConfig:
         workers=1,
         speed_check=False,
         loop_check="sampled",
-        sampled_constants=TORCS_SAMPLED,
+        sampled_constants=TORCS_FINE_SAMPLED if fine else TORCS_SAMPLED,
         full_states_limit=20_000,
     )
 

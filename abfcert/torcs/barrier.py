@@ -22,7 +22,7 @@ The barrier pipeline of :mod:`abfcert.learn.adversarial` with the simulator as i
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,15 +38,24 @@ from abfcert.learn.synthesis import Synthesizer
 from abfcert.schema.transitions import QuerySet, TransitionSet
 from abfcert.torcs.perturbed import NOISE, TRANSIENT, PerturbConfig, Recording
 
+LANE_CHANGES = PerturbConfig(
+    kind="offset", offset_max=2.0, offset_speed=(0.5, 3.0), burst=(100, 250)
+)
+"""The shipped row's runs: bursts of 2–5 s in which the policy follows a path shifted by up
+to 2 m, moving at 0.5–3 m/s, then 5 s of the policy on the true path (issue 12's "steering
+perturbations the robot can apply legally"). Noise bursts (:class:`PerturbConfig`'s
+default) leave the yaw rate and slip of the noise behind them, and the policy's first steps
+after one still move outward; after a lane change they are the policy's own."""
+LANE_CHANGES_HELD_OUT = replace(LANE_CHANGES, starts=4, seed=1, offset=0.5)
+"""Held-out runs: four grid positions half-way between the training ones, another seed."""
+
 
 @dataclass(frozen=True)
 class RowConfig:
     """The TORCS data: training and held-out recordings, and how they are used."""
 
-    train: PerturbConfig = field(default_factory=PerturbConfig)
-    holdout: PerturbConfig = field(
-        default_factory=lambda: PerturbConfig(starts=4, seed=1, offset=0.5)
-    )
+    train: PerturbConfig = LANE_CHANGES
+    holdout: PerturbConfig = LANE_CHANGES_HELD_OUT
     transient_skip: int = 250  # steps of each run's start from rest not used (5 s)
     initial_widen: float = 0.5
     per_bin: int = 40
@@ -58,10 +67,13 @@ class RowConfig:
     successor_mode: str = "grid"
     trajectories: int = 20
     # policy steps after each burst left out of the recorded states for the synthesis: their
-    # hidden states are the burst's, not what the policy produces at that observation
-    settle: int = 0
+    # hidden states are still the burst's, not what the policy produces at that observation
+    settle: int = 100
     # policy steps after each burst before its states count as safe states (X_s, held out)
-    safe_settle: int = 0
+    safe_settle: int = 100
+    # transitions over one physics step (2 ms, the state after the first of the period's ten)
+    # instead of the 20 ms control period: the sampled mode's bloat L Δt shrinks tenfold
+    fine: bool = True
 
 
 def step_in_run(rec: Recording) -> np.ndarray:
@@ -135,8 +147,6 @@ def initial_box(
 
 def with_initial(instance: BlackBoxInstance, lo: np.ndarray, hi: np.ndarray) -> BlackBoxInstance:
     """The instance with its initial box over the observed dimensions replaced."""
-    from dataclasses import replace
-
     ilo, ihi = list(instance.initial_lo), list(instance.initial_hi)
     for j, c in enumerate(instance.obs_columns):
         ilo[c], ihi[c] = float(lo[j]), float(hi[j])
@@ -157,6 +167,10 @@ class TorcsSource:
     answered: list[TransitionSet] = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        if abs(self.instance.dt - self.rec.dt) > 1e-12:
+            raise ValueError(
+                f"the instance's step {self.instance.dt} s is not the recording's {self.rec.dt} s"
+            )
         use = closed_loop_rows(self.rec, self.row.transient_skip)
         pool = synthesis_rows(self.rec, self.row.transient_skip, self.row.settle)
         self.x0 = self.rec.state[pool]
@@ -323,12 +337,18 @@ def _quiet(_: str) -> None:
     return None
 
 
+def at_step(rec: Recording, row: RowConfig) -> Recording:
+    """The recording with its successors over the row's step: 2 ms (``row.fine``) or 20 ms."""
+    return rec.fine() if row.fine else rec
+
+
 def torcs_instance(
     rec: Recording, row: RowConfig, base: BlackBoxInstance = TORCS
 ) -> BlackBoxInstance:
-    """The TORCS instance with its initial box taken from the recorded laps."""
+    """The TORCS instance with its initial box taken from the recorded laps and the
+    recording's step (pass the recording through :func:`at_step` first)."""
     lo, hi = initial_box(rec, base, row.transient_skip, row.initial_widen)
-    return with_initial(base, lo, hi)
+    return replace(with_initial(base, lo, hi), dt=rec.dt)
 
 
 @dataclass
@@ -374,6 +394,13 @@ def run_row(
         perturbed.save(rec, str(train_path))
         perturbed.save(hold, str(hold_path))
     seconds["record"] = round(time.perf_counter() - t, 2)
+    rec, hold = at_step(rec, row), at_step(hold, row)
+    step = dict(cfg.sampled_constants or ()).get("dt")
+    if step is None or abs(float(step) - rec.dt) > 1e-12:
+        raise ValueError(
+            f"the sampled constants' dt {step} s is not the row's step {rec.dt} s: "
+            "build the configuration with torcs_barrier(fine=row.fine)"
+        )
     inst = torcs_instance(rec, row, base)
     src = TorcsSource(inst, rec, hold, row, policy_block, keep_transitions, track=row.train.track)
     t = time.perf_counter()

@@ -265,14 +265,13 @@ def barrier(
     from abfcert.attest import write_atomic
     from abfcert.learn.presets import torcs_barrier
     from abfcert.torcs.barrier import RowConfig, run_row
-    from abfcert.torcs.perturbed import PerturbConfig
 
     cfg = torcs_barrier(seed, toy=toy)
     if rounds is not None:
         cfg = replace(cfg, max_rounds=rounds)
     row = RowConfig(mode=mode)
     if toy:
-        short = PerturbConfig(starts=2, steps=1500)
+        short = replace(row.train, starts=2, steps=1500)
         row = replace(row, train=short, holdout=replace(short, starts=1, seed=1, offset=0.5))
     keep = transitions or output.with_suffix(".transitions.json")
     for path in (output, keep):

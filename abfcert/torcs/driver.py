@@ -32,7 +32,7 @@ from abfcert.torcs import protocol as P
 from abfcert.torcs.bridge import Pose, Session, Timeouts
 from abfcert.torcs.errors import TorcsError
 from abfcert.torcs.evaluate import policy_actor
-from abfcert.torcs.observe import OBSERVATION, PATH_STATES, TARGET_SPEED, commands
+from abfcert.torcs.observe import FINE_DT, OBSERVATION, PATH_STATES, TARGET_SPEED, commands
 from abfcert.torcs.policy import MlpPolicy, load
 from abfcert.torcs.race import Race
 
@@ -45,7 +45,10 @@ CHUNK = 512
 
 
 def periods(dt: float) -> int:
-    """Control periods in ``dt``; refuses a ``dt`` that is not a multiple of 20 ms."""
+    """Control periods in ``dt``; refuses a ``dt`` that is not a multiple of 20 ms (or the
+    2 ms of one physics step, answered from the first period: see :func:`answer_state`)."""
+    if abs(dt - FINE_DT) <= 1e-12:
+        return 1
     k = round(dt / PERIOD)
     if k < 1 or abs(k * PERIOD - dt) > 1e-9:
         raise InputError(f"TORCS steps are 20 ms; dt = {dt} s is not a multiple", field="dt")
@@ -214,8 +217,10 @@ def answer_state(
     cols = _columns(query)
     dist_cols = _disturbances(query)
     k = periods(query.dt)
+    fine = abs(query.dt - FINE_DT) <= 1e-12  # the state after the period's first physics step
     actor = policy_actor(policy)
     col_index = [S[c] for c in cols]
+    fine_index = [S[c + "_fine"] for c in cols]
     w_index = [CURVATURES.index(w) for w in dist_cols]
     rows0: list[list[float]] = []
     rows1: list[list[float]] = []
@@ -251,7 +256,7 @@ def answer_state(
             for _ in range(k):
                 x = s.step(*commands(actor(x)))
             rows0.append(start)
-            rows1.append(x[col_index].tolist())
+            rows1.append(x[fine_index if fine else col_index].tolist())
             used_w.append(w)
             answered.append(i)
             if (i + 1) % 5000 == 0:
@@ -267,7 +272,12 @@ def answer_state(
         system=query.system,
         source=(
             f"abfcert torcs driver, state mode: TORCS {track} placed at each query {where} "
-            f"(read-back state, float32), policy driven for {k} x 20 ms"
+            "(read-back state, float32), policy driven for "
+            + (
+                "one 20 ms period, answered after its first 2 ms physics step"
+                if fine
+                else f"{k} x 20 ms"
+            )
         ),
         states=cols,
         dt=query.dt,

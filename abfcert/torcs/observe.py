@@ -36,6 +36,9 @@ OBS_INDEX = np.array([S[n] for n in OBS_NAMES])
 OBS_OFFSET = np.array([o for _, o, _ in OBSERVATION])
 OBS_SCALE = np.array([c for _, _, c in OBSERVATION])
 PATH_INDEX = np.array([S[n] for n in PATH_STATES])
+FINE_INDEX = np.array([S[n + "_fine"] for n in PATH_STATES])
+"""The path state 2 ms (one physics step) into the period that just ended."""
+FINE_DT = 0.002
 
 CONTROLS = ("steer", "accel")
 """Policy outputs in [-1, 1]: steer (times the car's steer lock) and accel (< 0 brakes)."""

@@ -5,7 +5,14 @@ narrow tube are reached the way a driver could: each run starts at a grid positi
 the centre line), the policy drives ``transient`` steps alone (the start from rest), then
 bursts of noisy commands — the policy's action plus an Ornstein–Uhlenbeck offset on steering
 and throttle for a random ``burst`` steps — alternate with ``recover`` steps of the policy
-alone. Every 20 ms step is recorded with its phase. Only the policy's own steps are
+alone (``kind="ou"``). With ``kind="offset"`` a burst instead hands the policy a shifted
+path: it reads ``d_e − d*(t)``, with ``d*`` moving at a random lateral speed towards a random
+offset and held there, so that the car is carried off the centre line (and, while ``d*``
+moves, to a heading error) the way a lane change would, with its yaw rate and slip what the
+policy's own driving gives them, not what a noise burst leaves; the policy then reads the true
+path again and brings the car back. Every 20 ms step is recorded with its phase, and with the
+path state after its first 2 ms physics step (``fine_state``, a 2 ms transition under the
+step's command). Only the policy's own steps are
 transitions of the certified closed loop ``ẋ = f(x, π(x))``; the noisy steps only carry the
 car to where the policy's steps start. A run ends after ``steps`` steps, off the track, or
 when the car has lost control (|θ_e| > ``max_theta``, or v_x < ``min_speed`` once the start
@@ -15,7 +22,7 @@ transient is over: a spun or stalled car, whose steps are no longer path trackin
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,7 +30,7 @@ from abfcert.schema.transitions import TransitionSet
 from abfcert.torcs import protocol as P
 from abfcert.torcs.bridge import Session, Timeouts
 from abfcert.torcs.evaluate import policy_actor
-from abfcert.torcs.observe import PATH_INDEX, PATH_STATES, commands
+from abfcert.torcs.observe import FINE_DT, FINE_INDEX, PATH_INDEX, PATH_STATES, commands
 from abfcert.torcs.policy import MlpPolicy
 from abfcert.torcs.race import Race, grid_starts
 
@@ -50,6 +57,9 @@ class PerturbConfig:
     seed: int = 0
     offset: float = 0.0  # grid positions shifted by this share of the spacing (held-out runs)
     track: str = "g-track-1"
+    kind: str = "ou"  # ou: noisy commands; offset: the policy on a shifted path (lane change)
+    offset_max: float = 4.0  # m: |d*| drawn uniformly up to this
+    offset_speed: tuple[float, float] = (0.5, 4.0)  # m/s: how fast d* moves, drawn uniformly
 
 
 @dataclass
@@ -63,6 +73,8 @@ class Recording:
     phase: np.ndarray  # (N,) POLICY / NOISE / TRANSIENT
     simulator_steps: int = 0
     left_track: list[int] = field(default_factory=list)  # runs that ended early (lost)
+    fine_state: np.ndarray | None = None  # (N, 5) after the step's first 2 ms, NaN if unknown
+    dt: float = DT  # the step next_state is taken after
 
     def select(self, keep: np.ndarray) -> Recording:
         return Recording(
@@ -73,7 +85,15 @@ class Recording:
             self.phase[keep],
             self.simulator_steps,
             list(self.left_track),
+            None if self.fine_state is None else self.fine_state[keep],
+            self.dt,
         )
+
+    def fine(self) -> Recording:
+        """The same steps with ``next_state`` the state after 2 ms (one physics step)."""
+        if self.fine_state is None or not np.isfinite(self.fine_state).all():
+            raise ValueError("this recording has no 2 ms successors: record it again")
+        return replace(self, next_state=self.fine_state, dt=FINE_DT)
 
     @property
     def policy_steps(self) -> np.ndarray:
@@ -87,7 +107,7 @@ class Recording:
             system="torcs",
             source=source,
             states=list(PATH_STATES),
-            dt=DT,
+            dt=self.dt,
             state=self.state[k].tolist(),
             next_state=self.next_state[k].tolist(),
             episode=self.run[k].astype(int).tolist(),
@@ -129,6 +149,25 @@ def schedule(rng: np.random.Generator, cfg: PerturbConfig) -> np.ndarray:
     return ph
 
 
+@dataclass
+class _Offset:
+    """The shifted path of one offset burst: ``d*`` moves from ``start`` at ``speed`` m/s
+    towards ``target`` and stays there."""
+
+    start: float
+    target: float
+    speed: float
+
+    def at(self, k: int) -> float:
+        gap = self.target - self.start
+        return self.start + float(np.sign(gap)) * min(abs(gap), self.speed * DT * (k + 1))
+
+
+def _new_offset(rng: np.random.Generator, cfg: PerturbConfig) -> _Offset:
+    target = float(rng.uniform(-cfg.offset_max, cfg.offset_max))
+    return _Offset(0.0, target, float(rng.uniform(*cfg.offset_speed)))
+
+
 def _lost(x: np.ndarray, cfg: PerturbConfig, t: int) -> bool:
     """Off the track, out of the race, spun, or stalled after the transient."""
     off = abs(x[S["d_e"]]) > x[S["width"]] / 2 or bool(int(x[S["car_state"]]) & P.CAR_STATE_OUT)
@@ -147,7 +186,7 @@ def record_perturbed(
     actor = policy_actor(policy)
     rng = np.random.default_rng(cfg.seed)
     std = np.array([cfg.steer_noise, cfg.accel_noise])
-    cols: dict[str, list[np.ndarray | int]] = {k: [] for k in ("x", "w", "y", "run", "phase")}
+    cols: dict[str, list[np.ndarray | int]] = {k: [] for k in ("x", "w", "y", "y1", "run", "phase")}
     left: list[int] = []
     steps = 0
     with Session(Race(track=cfg.track), timeouts=timeouts) as probe:
@@ -160,9 +199,20 @@ def record_perturbed(
         where = float(round(start + cfg.offset * spacing, 1))
         with Session(Race(track=cfg.track, distance_to_start=where), timeouts=timeouts) as s:
             x = s.state
+            shift: _Offset | None = None
+            k = 0
             for t in range(cfg.steps):
-                a = np.asarray(actor(x), dtype=np.float64)
-                if ph[t] == NOISE:
+                if ph[t] == NOISE and cfg.kind == "offset":
+                    if shift is None:
+                        shift, k = _new_offset(rng, cfg), 0
+                    seen = x.copy()
+                    seen[S["d_e"]] -= shift.at(k)
+                    k += 1
+                    a = np.asarray(actor(seen), dtype=np.float64)
+                else:
+                    shift = None
+                    a = np.asarray(actor(x), dtype=np.float64)
+                if ph[t] == NOISE and cfg.kind == "ou":
                     z = _ou(rng, z, cfg.ou_rate, std)
                     a = np.clip(a + z, -1.0, 1.0)
                 else:
@@ -172,6 +222,7 @@ def record_perturbed(
                 cols["x"].append(x[PATH_INDEX].copy())
                 cols["w"].append(np.array([x[S[c]] for c in CURVATURES]))
                 cols["y"].append(y[PATH_INDEX].copy())
+                cols["y1"].append(y[FINE_INDEX].copy())
                 cols["run"].append(e)
                 cols["phase"].append(int(ph[t]))
                 x = y
@@ -187,6 +238,7 @@ def record_perturbed(
         np.array(cols["phase"], dtype=np.int8),
         steps,
         left,
+        np.array(cols["y1"]),
     )
 
 
@@ -200,6 +252,8 @@ def save(rec: Recording, path: str) -> None:
         phase=rec.phase,
         simulator_steps=np.array(rec.simulator_steps),
         left_track=np.array(rec.left_track, dtype=np.int64),
+        fine_state=np.full_like(rec.state, np.nan) if rec.fine_state is None else rec.fine_state,
+        dt=np.array(rec.dt),
     )
 
 
@@ -213,4 +267,6 @@ def load(path: str) -> Recording:
             a["phase"],
             int(a["simulator_steps"]),
             a["left_track"].tolist(),
+            a.get("fine_state"),
+            float(a["dt"]) if "dt" in a else DT,
         )

@@ -14,7 +14,7 @@ from enum import IntEnum
 import numpy as np
 
 MAGIC = 0x54464241
-VERSION = 1
+VERSION = 2
 HEADER = struct.Struct("<IHHII")
 
 STATE_FIELDS: tuple[str, ...] = (
@@ -28,6 +28,7 @@ STATE_FIELDS: tuple[str, ...] = (
     "spin_fr", "spin_fl", "spin_rr", "spin_rl",
     "steer_lock", "fuel", "cur_lap_time", "last_lap_time", "collision",
     "resets", "reset_ok", "speed",
+    "d_e_fine", "theta_e_fine", "v_x_fine", "v_y_fine", "r_fine",
 )  # fmt: skip
 
 REQUEST_FIELDS: tuple[str, ...] = (

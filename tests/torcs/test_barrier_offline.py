@@ -17,6 +17,7 @@ from abfcert.schema.transitions import QuerySet
 from abfcert.torcs.barrier import (
     RowConfig,
     TorcsSource,
+    at_step,
     closed_loop_rows,
     initial_box,
     safe_rows,
@@ -42,7 +43,7 @@ def synthetic(runs: int = 6, steps: int = 300, seed: int = 0) -> Recording:
     """Runs of the linear loop from spread starts; the first 40 steps of each are the
     'transient' from a start near the centre line, then a kick ('noise'), then the policy."""
     rng = np.random.default_rng(seed)
-    xs, ws, ys, run, phase = [], [], [], [], []
+    xs, ws, ys, run, phase, fine = [], [], [], [], [], []
     for e in range(runs):
         x = np.array([[rng.uniform(-0.05, 0.05), rng.uniform(-0.01, 0.01), 20.0, 0.0, 0.0]])
         for t in range(steps):
@@ -52,6 +53,9 @@ def synthetic(runs: int = 6, steps: int = 300, seed: int = 0) -> Recording:
                 f[:, 1] += rng.uniform(-1.0, 1.0)  # the kick is not the loop's flow
             y = x + 0.02 * f
             y[:, 4] = -0.2 * y[:, 0] - 2.0 * y[:, 1]
+            y1 = x + 0.002 * f  # after one physics step of the ten
+            y1[:, 4] = -0.2 * y1[:, 0] - 2.0 * y1[:, 1]
+            fine.append(y1[0])
             xs.append(x[0])
             ws.append(rng.uniform(-0.005, 0.0167, size=3))
             ys.append(y[0])
@@ -59,8 +63,9 @@ def synthetic(runs: int = 6, steps: int = 300, seed: int = 0) -> Recording:
             phase.append(ph)
             x = y
     return Recording(
-        np.array(xs), np.array(ws), np.array(ys), np.array(run), np.array(phase, np.int8), len(xs)
-    )
+        np.array(xs), np.array(ws), np.array(ys), np.array(run), np.array(phase, np.int8), len(xs),
+        [], np.array(fine),
+    )  # fmt: skip
 
 
 def test_schedule_and_segments() -> None:
@@ -102,6 +107,28 @@ def test_settled_rows_leave_out_the_steps_after_each_burst() -> None:
     assert int(safe_rows(rec, 10, settle=30).sum()) == int(safe_rows(rec, 10).sum()) - 2 * 30
     # settle = 0 is the previous behaviour
     assert (synthesis_rows(rec, 10, 0) == loop).all()
+
+
+def test_a_source_refuses_a_recording_of_another_step() -> None:
+    rec = synthetic(runs=2, steps=120)
+    row = RowConfig(transient_skip=10, fine=False)
+    inst = torcs_instance(rec, row)
+    with pytest.raises(ValueError, match="not the recording's"):
+        TorcsSource(inst, rec.fine(), rec, row, {})
+
+
+def test_run_row_refuses_constants_of_another_step(tmp_path: Path) -> None:
+    from abfcert.torcs import perturbed
+    from abfcert.torcs.barrier import run_row
+
+    rec = synthetic(runs=2, steps=120)
+    perturbed.save(rec, str(tmp_path / "d.npz"))
+    perturbed.save(rec, str(tmp_path / "d-holdout.npz"))
+    with pytest.raises(ValueError, match="torcs_barrier"):
+        run_row(
+            {}, torcs_barrier(0, toy=True, fine=False), RowConfig(transient_skip=10),
+            tmp_path / "run", data=tmp_path / "d.npz", say=lambda _: None,
+        )  # fmt: skip
 
 
 def test_torcs_instance_sets() -> None:
@@ -155,21 +182,24 @@ def test_grid_successors_apply_the_nearest_recorded_displacement() -> None:
     np.testing.assert_allclose(succ[:, 0], full[:, :2] + move)
 
 
-def test_pipeline_on_a_synthetic_recording(tmp_path: Path) -> None:
+@pytest.mark.parametrize("fine", [True, False])
+def test_pipeline_on_a_synthetic_recording(tmp_path: Path, fine: bool) -> None:
     """The barrier loop with the recording as its source, at toy size: the candidate carries
     the TORCS instance, its sampled constants and the recorded full states, and the final
-    estimate answers every query from the recorded data."""
-    rec = synthetic()
-    row = RowConfig(transient_skip=10, mode="local", per_bin=4)
+    estimate answers every query from the recorded data, over 2 ms or 20 ms."""
+    row = RowConfig(transient_skip=10, mode="local", per_bin=4, settle=0, safe_settle=0, fine=fine)
+    rec = at_step(synthetic(), row)
     inst = replace(torcs_instance(rec, row), grid=(30, 30))
     block = json.loads(POLICY_JSON.read_text())
-    src = TorcsSource(inst, rec, synthetic(seed=1), row, block, tmp_path / "t.json")
-    cfg = replace(torcs_barrier(0, toy=True), max_rounds=1)
+    src = TorcsSource(inst, rec, at_step(synthetic(seed=1), row), row, block, tmp_path / "t.json")
+    cfg = replace(torcs_barrier(0, toy=True, fine=fine), max_rounds=1)
     res = run_barrier(
         cfg, block, RunFolder(tmp_path / "run"), instance=inst, show_progress=False, source=src
     )
     cand = res.candidate
-    assert cand["system"]["model"] == "custom" and cand["mode"]["sampled"]["dt"] == 0.02
+    step = 0.002 if fine else 0.02
+    assert cand["system"]["model"] == "custom" and cand["mode"]["sampled"]["dt"] == step
+    assert json.loads((tmp_path / "t.json").read_text())["dt"] == step
     assert cand["hidden"]["dims"] == ["v_x", "v_y", "r"]
     assert len(cand["samples"]["trajectories"]) > 0
     p = res.final_sampled.predicate

@@ -12,7 +12,7 @@ import pytest
 from abfcert.learn.instance import TORCS
 from abfcert.learn.presets import torcs_barrier
 from abfcert.torcs.barrier import RowConfig, run_row
-from abfcert.torcs.perturbed import NOISE, PerturbConfig
+from abfcert.torcs.perturbed import NOISE
 
 pytestmark = pytest.mark.torcs
 
@@ -21,7 +21,7 @@ POLICY_JSON = Path(__file__).resolve().parents[2] / "certificates" / "torcs" / "
 
 def test_toy_row_on_torcs(tmp_path: Path) -> None:
     block = json.loads(POLICY_JSON.read_text())
-    short = PerturbConfig(starts=2, steps=900, transient=300, recover=150)
+    short = replace(RowConfig().train, starts=2, steps=900, transient=300, recover=150)
     row = RowConfig(
         train=short,
         holdout=replace(short, starts=1, seed=1, offset=0.5),
@@ -49,6 +49,7 @@ def test_toy_row_on_torcs(tmp_path: Path) -> None:
     assert p.counts.boundary > 0 and p.sampled is not None
     answers = json.loads((tmp_path / "t.json").read_text())
     assert answers["exact"] is True and len(answers["state"]) > 0
+    assert answers["dt"] == 0.002 and out.instance.dt == 0.002  # one physics step
     # the recorded data are reused: a second call does not drive TORCS again
     again = run_row(block, cfg, row, tmp_path / "run", base=replace(TORCS, grid=(30, 30)))
     np.testing.assert_array_equal(again.source.x0, out.source.x0)

@@ -88,7 +88,8 @@ def test_state_reset_is_deterministic_and_places_the_car() -> None:
         one = drive(s, acts)
         y = s.place(pose)
         two = drive(s, acts)
-    assert np.array_equal(physics(x[None]), physics(y[None]))
+    # equal_nan: right after a reset the 2 ms fields are NaN by design (no period since)
+    assert np.array_equal(physics(x[None]), physics(y[None]), equal_nan=True)
     assert np.array_equal(physics(one), physics(two))
     got = [x[S[n]] for n in ("d_e", "theta_e", "v_x", "v_y", "r", "dist_from_start")]
     assert np.allclose(got, [1.2, -0.05, 18.0, 0.2, 0.03, 600.0], rtol=1e-5, atol=1e-4)
