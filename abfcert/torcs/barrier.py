@@ -3,11 +3,13 @@
 The barrier pipeline of :mod:`abfcert.learn.adversarial` with the simulator as its
 :class:`~abfcert.learn.source.TransitionSource`:
 
-* **recorded data** (:mod:`abfcert.torcs.perturbed`): runs from grid positions with noisy
-  bursts, then the policy; only the policy's own 20 ms steps are transitions of the loop;
+* **recorded data** (:mod:`abfcert.torcs.perturbed`): runs from grid positions with bursts
+  (lane changes by default: :data:`LANE_CHANGES`), then the policy; only the policy's own
+  steps are transitions of the loop, over 2 ms (the state after the step's first physics
+  step, ``RowConfig.fine``) or the 20 ms control period (:func:`at_step`);
 * **safe states X_s**: those steps (the first ``transient_skip`` of each run, the start from
-  rest, left out, and the last stretch of a run that lost the car: :func:`doomed_rows`),
-  thinned to ``per_bin`` per cell of the 150 × 150 grid, with the recorded
+  rest, left out, the first ``safe_settle`` after each burst, and the last stretch of a run
+  that lost the car: :func:`doomed_rows`), thinned to ``per_bin`` per cell of the 150 × 150 grid, with the recorded
   successor of each; **unsafe** by kNN (:func:`abfcert.learn.knn.sample_unsafe`);
 * **initial set**: the box of (d_e, θ_e) over the policy's own laps — the transient steps
   after ``transient_skip``, before the first burst — widened by ``initial_widen`` of its

@@ -16,7 +16,8 @@ step's command). Only the policy's own steps are
 transitions of the certified closed loop ``ẋ = f(x, π(x))``; the noisy steps only carry the
 car to where the policy's steps start. A run ends after ``steps`` steps, off the track, or
 when the car has lost control (|θ_e| > ``max_theta``, or v_x < ``min_speed`` once the start
-transient is over: a spun or stalled car, whose steps are no longer path tracking).
+transient is over or once the car had reached that speed: a spun or stalled car, whose steps
+are no longer path tracking).
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ DT = 0.02
 CURVATURES = ("kappa", "kappa_10", "kappa_20")
 """The curvatures the policy reads (the candidate's disturbances)."""
 POLICY, NOISE, TRANSIENT = 0, 1, 2
-"""Phases of a recorded step: the policy after a burst, a noisy burst, the start transient."""
+"""Phases of a recorded step: the policy after a burst, a burst (noise or lane change), the start
+transient."""
 
 
 @dataclass(frozen=True)
@@ -97,7 +99,7 @@ class Recording:
 
     @property
     def policy_steps(self) -> np.ndarray:
-        """Rows that are transitions of the policy's closed loop (not the noisy bursts)."""
+        """Rows that are transitions of the policy's closed loop (not the bursts)."""
         return self.phase != NOISE  # type: ignore[no-any-return]
 
     def transitions(self, source: str) -> TransitionSet:
@@ -168,11 +170,13 @@ def _new_offset(rng: np.random.Generator, cfg: PerturbConfig) -> _Offset:
     return _Offset(0.0, target, float(rng.uniform(*cfg.offset_speed)))
 
 
-def _lost(x: np.ndarray, cfg: PerturbConfig, t: int) -> bool:
-    """Off the track, out of the race, spun, or stalled after the transient."""
+def _lost(x: np.ndarray, cfg: PerturbConfig, t: int, moving: bool) -> bool:
+    """Off the track, out of the race, spun, or stalled: below ``min_speed`` after the
+    transient, or once the car had reached it (a car that spins in its start from rest)."""
     off = abs(x[S["d_e"]]) > x[S["width"]] / 2 or bool(int(x[S["car_state"]]) & P.CAR_STATE_OUT)
     spun = abs(x[S["theta_e"]]) > cfg.max_theta
-    return off or spun or (t >= cfg.transient and x[S["v_x"]] < cfg.min_speed)
+    slow = x[S["v_x"]] < cfg.min_speed
+    return off or spun or (slow and (moving or t >= cfg.transient))
 
 
 def record_perturbed(
@@ -182,7 +186,7 @@ def record_perturbed(
     timeouts: Timeouts | None = None,
     say: Callable[[str], None] = print,
 ) -> Recording:
-    """Drive ``cfg.starts`` runs from grid positions with noise bursts; record every step."""
+    """Drive ``cfg.starts`` runs from grid positions with bursts; record every step."""
     actor = policy_actor(policy)
     rng = np.random.default_rng(cfg.seed)
     std = np.array([cfg.steer_noise, cfg.accel_noise])
@@ -201,6 +205,7 @@ def record_perturbed(
             x = s.state
             shift: _Offset | None = None
             k = 0
+            moving = False  # v_x has reached min_speed
             for t in range(cfg.steps):
                 if ph[t] == NOISE and cfg.kind == "offset":
                     if shift is None:
@@ -219,6 +224,8 @@ def record_perturbed(
                     z = np.zeros(2)
                 y = s.step(*commands(a))
                 steps += 1
+                lost = _lost(y, cfg, t, moving)
+                moving = moving or y[S["v_x"]] >= cfg.min_speed
                 cols["x"].append(x[PATH_INDEX].copy())
                 cols["w"].append(np.array([x[S[c]] for c in CURVATURES]))
                 cols["y"].append(y[PATH_INDEX].copy())
@@ -226,7 +233,7 @@ def record_perturbed(
                 cols["run"].append(e)
                 cols["phase"].append(int(ph[t]))
                 x = y
-                if _lost(x, cfg, t):
+                if lost:
                     left.append(e)
                     break
         say(f"run {e + 1}/{len(starts)} from {where:g} m: {steps} steps so far")

@@ -5,7 +5,7 @@
   barrier's dimensions and 1 for hidden ones) — 0 for exact (state-reset) answers up to
   TORCS's float32 read-back;
 * :func:`simulator_exits`: consistency in the simulator. Each held-out recovery (the policy
-  alone after a noisy burst) that starts inside {B ≥ 0} is followed step by step; an exit is a
+  alone after a burst) that starts inside {B ≥ 0} is followed step by step; an exit is a
   step from B ≥ 0 to B < 0, located at the linear interpolation's B = 0 point, and matched to
   the grid cell there: the estimate claims L_f B > 0 on the certified cells, so an exit
   through one of them contradicts it (the estimate is not a proof: such exits are counted,

@@ -132,3 +132,16 @@ def test_offset_bursts_carry_the_car_off_the_centre_line() -> None:
     assert np.abs(rec.state[first[-1], 0]) > 0.3
     ou = record_perturbed(shipped_policy(), replace(cfg, kind="ou"), say=lambda _: None)
     assert not np.array_equal(ou.state[first], rec.state[first])
+
+
+def test_a_car_that_stalls_in_its_start_is_lost() -> None:
+    from abfcert.torcs.perturbed import _lost
+
+    cfg = PerturbConfig(transient=500, min_speed=10.0)
+    x = np.zeros(len(P.STATE_FIELDS))
+    x[S["width"]], x[S["v_x"]] = 15.0, 4.0
+    assert not _lost(x, cfg, 100, moving=False)  # still starting from rest
+    assert _lost(x, cfg, 100, moving=True)  # had reached 10 m/s, now 4: stalled or spun
+    assert _lost(x, cfg, 600, moving=False)  # after the transient, as before
+    x[S["v_x"]] = 20.0
+    assert not _lost(x, cfg, 100, moving=True)
