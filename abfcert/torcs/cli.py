@@ -83,6 +83,14 @@ def doctor(no_launch: bool) -> None:
 @click.option("--seed", default=0, show_default=True)
 @click.option("--eval-every", default=10_000, show_default=True)
 @click.option(
+    "--starts",
+    type=click.Choice(["grid", "recovery"]),
+    default="grid",
+    show_default=True,
+    help="grid: episodes from rest at grid positions (the paper's); recovery: 10 s episodes "
+    "from poses off the path (state resets; RECOVERY_STARTS).",
+)
+@click.option(
     "--log",
     "log_path",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -90,13 +98,23 @@ def doctor(no_launch: bool) -> None:
 )
 @_one_line_errors
 def train(
-    output: Path, track: str, steps: int, seed: int, eval_every: int, log_path: Path | None
+    output: Path,
+    track: str,
+    steps: int,
+    seed: int,
+    eval_every: int,
+    starts: str,
+    log_path: Path | None,
 ) -> None:
     """Train the SAC driving policy at 20 m/s and export its deterministic actor."""
-    from abfcert.torcs.train import TrainConfig
+    from dataclasses import replace
+
+    from abfcert.torcs.train import RECOVERY_STARTS, TrainConfig
     from abfcert.torcs.train import train as run_train
 
     cfg = TrainConfig(track=track, steps=steps, seed=seed, eval_every=eval_every)
+    if starts == "recovery":
+        cfg = replace(RECOVERY_STARTS, track=track, steps=steps, seed=seed, eval_every=eval_every)
     log_path = log_path or output.with_suffix(".log.json")
     _, log = run_train(cfg, output, say=_say, log_path=log_path)
     _say(f"best policy (step {log['best_step']}) -> {output}; log -> {log_path}")

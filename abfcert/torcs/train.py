@@ -1,7 +1,8 @@
 """Train the TORCS driving policy: SAC (stable-baselines3), 2×128 ReLU actor, 20 m/s.
 
-Grid resets only (the paper's setting): episodes start at rest from grid positions spread
-along the track. Every ``eval_every`` steps the deterministic actor is exported and driven
+By default grid resets only (the paper's setting): episodes start at rest from grid
+positions spread along the track; ``reset_mode="state"`` places the car at poses drawn from a
+box instead (beyond the paper). Every ``eval_every`` steps the deterministic actor is exported and driven
 for one lap from the 100 m grid position; the best lap (completed first, then lowest mean
 ``|d_e| + |θ_e|``) is kept, since SAC's learning curves are not monotonic. One thread.
 """
@@ -36,7 +37,25 @@ class TrainConfig:
     learning_rate: float = 3e-4
     gamma: float = 0.99
     net_arch: tuple[int, ...] = (128, 128)
+    # grid: episodes start at rest from grid positions (the paper's setting); state: placed
+    # at a pose drawn from [pose_low, pose_high] over (d_e, θ_e, v_x, v_y, r) anywhere on the
+    # track (beyond the paper), so that the policy learns to turn back from those errors
+    reset_mode: str = "grid"
+    pose_low: tuple[float, ...] = (-2.0, -0.2, 15.0, -0.5, -0.2)
+    pose_high: tuple[float, ...] = (2.0, 0.2, 25.0, 0.5, 0.2)
     notes: dict[str, Any] = field(default_factory=dict)
+
+
+RECOVERY_STARTS = TrainConfig(
+    steps=100_000,
+    reset_mode="state",
+    max_steps=500,
+    pose_low=(-2.0, -0.3, 17.0, -0.3, -0.2),
+    pose_high=(2.0, 0.3, 23.0, 0.3, 0.2),
+)
+"""Episodes of 10 s from poses up to 2 m and 0.3 rad off the path, at 17–23 m/s, anywhere
+on the track (state resets): the policy learns to turn back from where the barrier's
+zero level lies, as the dynamic row's policy does from its wide starts."""
 
 
 def _score(run: LapRun) -> tuple[int, float]:
@@ -63,7 +82,12 @@ def train(
     with Session(Race(track=cfg.track)) as probe:
         length = float(probe.state[probe_index("track_length")])
     env = TorcsPathTrackingEnv(
-        cfg.track, grid_starts=grid_starts(length, cfg.grid_points), max_steps=cfg.max_steps
+        cfg.track,
+        reset_mode=cfg.reset_mode,
+        grid_starts=grid_starts(length, cfg.grid_points),
+        max_steps=cfg.max_steps,
+        pose_low=cfg.pose_low,
+        pose_high=cfg.pose_high,
     )
     model = make_sac(env, cfg)
     history: list[dict[str, Any]] = []
@@ -107,7 +131,12 @@ def _log(
     cfg: TrainConfig, best: dict[str, Any], t0: float, history: list[dict[str, Any]]
 ) -> dict[str, Any]:
     return {
-        "config": {**asdict(cfg), "net_arch": list(cfg.net_arch)},
+        "config": {
+            **asdict(cfg),
+            "net_arch": list(cfg.net_arch),
+            "pose_low": list(cfg.pose_low),
+            "pose_high": list(cfg.pose_high),
+        },
         "best_step": best.get("step"),
         "wall_seconds": time.monotonic() - t0,
         "cpu_seconds": time.process_time(),

@@ -106,3 +106,25 @@ def test_drive_prints_lap_statistics(tmp_path: Path) -> None:
     stats = json.loads(out.read_text())
     assert stats["laps_attempted"] == 1 and "mean_abs_d_e_m" in stats
     assert "laps " in result.output
+
+
+@pytest.mark.parametrize(
+    ("starts", "mode", "episode"), [("grid", "grid", 3000), ("recovery", "state", 500)]
+)
+def test_train_starts_pick_the_reset_mode(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, starts: str, mode: str, episode: int
+) -> None:
+    import abfcert.torcs.train as train_module
+
+    seen = {}
+
+    def fake_train(cfg, out, *, say, log_path):  # type: ignore[no-untyped-def]
+        seen["cfg"] = cfg
+        return None, {"best_step": 0}
+
+    monkeypatch.setattr(train_module, "train", fake_train)
+    args = ["train", "-o", str(tmp_path / "p.json"), "--steps", "7", "--seed", "3"]
+    result = CliRunner().invoke(torcs, [*args, "--starts", starts])
+    assert result.exit_code == 0, result.output
+    cfg = seen["cfg"]
+    assert (cfg.reset_mode, cfg.max_steps, cfg.steps, cfg.seed) == (mode, episode, 7, 3)
