@@ -13,10 +13,10 @@ policy's own driving gives them, not what a noise burst leaves; the policy then 
 path again and brings the car back. Every 20 ms step is recorded with its phase, and with the
 path state after its first 2 ms physics step (``fine_state``, a 2 ms transition under the
 step's command). Only the policy's own steps are transitions of the certified closed loop
-``ẋ = f(x, π(x))``; the bursts only carry the car to where the policy's steps start. A run ends after ``steps`` steps, off the track, or
-when the car has lost control (|θ_e| > ``max_theta``, or v_x < ``min_speed`` once the start
-transient is over or once the car had reached that speed: a spun or stalled car, whose steps
-are no longer path tracking).
+``ẋ = f(x, π(x))``; the bursts only carry the car to where the policy's steps start. A run
+ends after ``steps`` steps, off the track, or when the car has lost control (|θ_e| >
+``max_theta``, or v_x < ``min_speed`` once the start transient is over or once the car had
+reached that speed: a spun or stalled car, whose steps are no longer path tracking).
 """
 
 from __future__ import annotations
