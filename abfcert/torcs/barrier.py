@@ -9,8 +9,9 @@ The barrier pipeline of :mod:`abfcert.learn.adversarial` with the simulator as i
   step, ``RowConfig.fine``) or the 20 ms control period (:func:`at_step`);
 * **safe states X_s**: those steps (the first ``transient_skip`` of each run, the start from
   rest, left out, the first ``safe_settle`` after each burst, and the last stretch of a run
-  that lost the car: :func:`doomed_rows`), thinned to ``per_bin`` per cell of the 150 × 150 grid, with the recorded
-  successor of each; **unsafe** by kNN (:func:`abfcert.learn.knn.sample_unsafe`);
+  that lost the car: :func:`doomed_rows`), thinned to ``per_bin`` per cell of the 150 × 150
+  grid, with the recorded successor of each; **unsafe** by kNN
+  (:func:`abfcert.learn.knn.sample_unsafe`);
 * **initial set**: the box of (d_e, θ_e) over the policy's own laps — the transient steps
   after ``transient_skip``, before the first burst — widened by ``initial_widen`` of its
   spread on each side (:func:`initial_box`);

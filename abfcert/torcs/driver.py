@@ -44,10 +44,15 @@ KAPPA_SCALE = 0.02
 CHUNK = 512
 
 
+def one_physics_step(dt: float) -> bool:
+    """Whether ``dt`` is one 2 ms physics step (answered after the first of a period's ten)."""
+    return abs(dt - FINE_DT) <= 1e-12
+
+
 def periods(dt: float) -> int:
     """Control periods in ``dt``; refuses a ``dt`` that is not a multiple of 20 ms (or the
     2 ms of one physics step, answered from the first period: see :func:`answer_state`)."""
-    if abs(dt - FINE_DT) <= 1e-12:
+    if one_physics_step(dt):
         return 1
     k = round(dt / PERIOD)
     if k < 1 or abs(k * PERIOD - dt) > 1e-9:
@@ -217,7 +222,7 @@ def answer_state(
     cols = _columns(query)
     dist_cols = _disturbances(query)
     k = periods(query.dt)
-    fine = abs(query.dt - FINE_DT) <= 1e-12  # the state after the period's first physics step
+    fine = one_physics_step(query.dt)
     actor = policy_actor(policy)
     col_index = [S[c] for c in cols]
     fine_index = [S[c + "_fine"] for c in cols]
