@@ -112,9 +112,8 @@ def train(
     from abfcert.torcs.train import RECOVERY_STARTS, TrainConfig
     from abfcert.torcs.train import train as run_train
 
-    cfg = TrainConfig(track=track, steps=steps, seed=seed, eval_every=eval_every)
-    if starts == "recovery":
-        cfg = replace(RECOVERY_STARTS, track=track, steps=steps, seed=seed, eval_every=eval_every)
+    base = RECOVERY_STARTS if starts == "recovery" else TrainConfig()
+    cfg = replace(base, track=track, steps=steps, seed=seed, eval_every=eval_every)
     log_path = log_path or output.with_suffix(".log.json")
     _, log = run_train(cfg, output, say=_say, log_path=log_path)
     _say(f"best policy (step {log['best_step']}) -> {output}; log -> {log_path}")

@@ -152,21 +152,19 @@ def schedule(rng: np.random.Generator, cfg: PerturbConfig) -> np.ndarray:
 
 @dataclass
 class _Offset:
-    """The shifted path of one offset burst: ``d*`` moves from ``start`` at ``speed`` m/s
-    towards ``target`` and stays there."""
+    """The shifted path of one offset burst: ``d*`` moves from 0 at ``speed`` m/s towards
+    ``target`` and stays there."""
 
-    start: float
     target: float
     speed: float
 
     def at(self, k: int) -> float:
-        gap = self.target - self.start
-        return self.start + float(np.sign(gap)) * min(abs(gap), self.speed * DT * (k + 1))
+        return float(np.sign(self.target)) * min(abs(self.target), self.speed * DT * (k + 1))
 
 
 def _new_offset(rng: np.random.Generator, cfg: PerturbConfig) -> _Offset:
     target = float(rng.uniform(-cfg.offset_max, cfg.offset_max))
-    return _Offset(0.0, target, float(rng.uniform(*cfg.offset_speed)))
+    return _Offset(target, float(rng.uniform(*cfg.offset_speed)))
 
 
 def _lost(x: np.ndarray, cfg: PerturbConfig, t: int, moving: bool) -> bool:

@@ -41,7 +41,7 @@ def test_one_physics_step_is_answered_from_one_period() -> None:
 
 
 def test_offset_moves_at_its_speed_then_holds() -> None:
-    o = _Offset(0.0, -1.0, 2.0)  # 2 m/s: 4 cm per 20 ms step, 25 steps to reach -1 m
+    o = _Offset(-1.0, 2.0)  # 2 m/s: 4 cm per 20 ms step, 25 steps to reach -1 m
     got = [o.at(k) for k in range(40)]
     assert got[0] == pytest.approx(-0.04) and got[23] == pytest.approx(-0.96)
     assert all(g == -1.0 for g in got[24:])
