@@ -43,6 +43,7 @@ def build_settings(
     max_leaves_per_cell: int | None = None,
     max_leaves_total: int | None = None,
     split: str = "all",
+    lie_bound: str = "interval",
 ) -> Settings:
     return Settings(
         mode=mode or "interval",  # type: ignore[arg-type]
@@ -59,6 +60,7 @@ def build_settings(
         ),
         max_leaves_total=DEFAULT_MAX_LEAVES_TOTAL if max_leaves_total is None else max_leaves_total,
         split=split,  # type: ignore[arg-type]
+        lie_bound=lie_bound,  # type: ignore[arg-type]
     )
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from abfcert.check import lie_form
 from abfcert.check.problem import MLPPolicy, Problem
 from abfcert.interval.affine import dot_lower, dot_upper
 from abfcert.interval.batching import map_fixed_batches
@@ -174,7 +175,9 @@ def held_enclosure(
     return out_lo, out_hi, e32
 
 
-def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64, *start: F64) -> tuple[F64, ...]:
+def _leaf_bounds_rows(
+    p: Problem, tight: bool, affine: bool, lo: F64, hi: F64, *start: F64
+) -> tuple[F64, ...]:
     b_lo, b_hi, g_lo, g_hi = p.barrier.value_and_gradient_bounds(lo, hi, tight=tight)
     v_lo, v_hi = variable_boxes(p, lo, hi)
     held: tuple[F64, ...] = ()
@@ -192,6 +195,8 @@ def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64, *start: F64) ->
     fd = list(p.f_dims)
     lie_lo = dot_lower(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])
     lie_hi = dot_upper(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])
+    if affine and (form := lie_form.lie_bounds(p, v_lo, v_hi)) is not None:
+        lie_lo, lie_hi = np.fmax(lie_lo, form[0]), np.fmin(lie_hi, form[1])  # both enclose L_f B
     return b_lo, b_hi, g_lo, g_hi, lie_lo, lie_hi, *held
 
 
@@ -202,11 +207,13 @@ def leaf_bounds(
     *,
     tight: bool = True,
     start: tuple[F64, F64, F64] | None = None,
+    lie: str = "interval",
 ) -> LeafBounds:
     """Barrier, gradient and Lie-derivative bounds over each leaf (rows of lo/hi); in the
     sample-and-hold loop also each leaf's hold-period enclosure, contracted from ``start``
     (the enclosures of boxes containing the leaves, and their float32 error bounds: (n, 0) for
-    an exact controller) when given, else from D."""
+    an exact controller) when given, else from D. ``lie = "affine"`` intersects the Lie bound
+    with its affine-arithmetic form (:mod:`abfcert.check.lie_form`) where that applies."""
     if lo.shape[0] == 0:
         e = np.empty(0)
         g = np.empty((0, lo.shape[1]))
@@ -214,7 +221,8 @@ def leaf_bounds(
         e32 = np.empty((0, 0))
         return LeafBounds(e, e, g, g, e, e, *((held, held, e32) if p.hold_dt is not None else ()))
     arrays = [lo, hi, *(start or ())]
-    out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, a, b, *s), arrays)
+    affine = lie == "affine"
+    out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, affine, a, b, *s), arrays)
     return LeafBounds(*out)
 
 

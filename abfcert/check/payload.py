@@ -124,6 +124,7 @@ def settings_record(s: Settings) -> cm.SettingsRecord:
         max_leaves_total=s.max_leaves_total,
         tight=s.tight,
         split=s.split,
+        lie_bound=s.lie_bound,
         near_boundary_only=s.near_boundary_only,
         rounding=ROUNDING,
         batch_rows=BATCH_ROWS,

@@ -49,6 +49,7 @@ def recorded_settings(
         max_leaves_total=st.max_leaves_total,
         tight=st.tight,
         split=st.split,
+        lie_bound=st.lie_bound,
         near_boundary_only=st.near_boundary_only,
         search=False,
         stop_at=tuple((w.cell, w.level) for w in witnesses),

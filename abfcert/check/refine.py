@@ -212,7 +212,7 @@ def _next_level(p: Problem, s: Settings, c: _Cells, active: Leaves, level: int) 
     c.depth[np.unique(parent)] = level
     held = active.held
     start = None if held is None else (held[0][keep], held[1][keep], held[2][keep])
-    clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight, start=start)
+    clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight, start=start, lie=s.lie_bound)
     good = certifies(p, clb, s.tau)
     np.add.at(
         c.area_total,

@@ -200,6 +200,14 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     "at a time, in turn (the budget spent in finer steps: more cells certified, more time)",
 )
 @click.option(
+    "--lie-bound",
+    type=click.Choice(["interval", "affine"]),
+    default="interval",
+    show_default=True,
+    help="the Lie-derivative bound: the interval dot product, or that intersected with its "
+    "affine-arithmetic form over the leaf (tighter on small leaves, about 3x the cost a leaf)",
+)
+@click.option(
     "--workers",
     type=click.IntRange(1, 256),
     default=None,
@@ -275,6 +283,7 @@ def check(
     max_leaves_per_cell: int | None,
     max_leaves: int | None,
     split: str,
+    lie_bound: str,
     workers: int | None,
     scheduler: str | None,
     dask_local: int | None,
@@ -314,6 +323,7 @@ def check(
         max_leaves_per_cell=max_leaves_per_cell,
         max_leaves_total=max_leaves,
         split=split,
+        lie_bound=lie_bound,
         workers=workers,
         epsilon_max=epsilon_max,
         require=require,

@@ -228,6 +228,12 @@ class Program:
     def n_nodes(self) -> int:
         return len(self._nodes)
 
+    @property
+    def nodes(self) -> tuple[tuple[str, tuple[int, ...], object], ...]:
+        """The nodes in evaluation order as ``(op, argument nodes, value)`` (for evaluators in
+        other arithmetics, e.g. :mod:`abfcert.interval.form_program`)."""
+        return tuple((n.op, n.args, n.value) for n in self._nodes)
+
     def evaluate_nodes(self, inputs: Sequence[Interval]) -> list[Interval]:
         """Interval value of every node; inputs broadcast against each other."""
         if len(inputs) != len(self.inputs):

@@ -58,6 +58,11 @@ class SettingsRecord(Strict):
         description="refinement: every leaf into its 2^d children a level (all), or into two "
         "halves along one dimension, the dimensions in turn (cyclic)",
     )
+    lie_bound: Literal["interval", "affine"] = Field(
+        default="interval",
+        description="the Lie-derivative bound: the interval dot product (interval), or that "
+        "intersected with its affine-arithmetic form over the leaf (affine)",
+    )
     near_boundary_only: bool
     rounding: str
     batch_rows: int
