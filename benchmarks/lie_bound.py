@@ -7,7 +7,8 @@
   share of leaves whose lower bound is positive under each (the intersection is what the
   checker uses), with the seconds per 256 leaves.
 * ``refined``: a seeded sample of the certificate's boundary cells re-run with the default
-  per-cell budget under both settings: certified, undecided, proven violations, leaves, time.
+  per-cell budget under both settings: certified (and of those, with a proven zero),
+  undecided, proven violations, ε over the sample as the certificate counts it, leaves, time.
 * ``policy_exact`` (an unsound diagnostic, never a bound): the same sample with the policy
   replaced by its CROWN mid-plane (the relaxation gap dropped), to show how much of what is
   left is the policy's relaxation.
@@ -107,6 +108,7 @@ def refined(p: Any, cand: Any, cert: Path, n: int, lie: str) -> dict[str, Any]:
     from abfcert.check.recheck_sample import sample_cells
     from abfcert.check.settings import Settings
     from abfcert.check.status import CERTIFIED, UNDECIDED, VIOLATION
+    from abfcert.check.zeros import proven_zeros
     from abfcert.schema import certificate as cm
 
     grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
@@ -122,9 +124,14 @@ def refined(p: Any, cand: Any, cert: Path, n: int, lie: str) -> dict[str, Any]:
         r = refine_cells(p, grid, s, cells[open_], s.max_leaves_per_cell)
         status[open_] = r.status
         leaves = int(r.leaves.sum())
+    zero, _ = proven_zeros(p, *grid.boxes(cells))
+    open_n = int(((status == UNDECIDED) | (status == VIOLATION)).sum())
+    with_zero = int(((status == CERTIFIED) & zero).sum())
     return {
         "lie_bound": lie,
         "cells": int(cells.size),
+        "certified_with_zero": with_zero,
+        "epsilon": open_n / max(1, open_n + with_zero),  # the certificate's ε over the sample
         "certified": int((status == CERTIFIED).sum()),
         "undecided": int((status == UNDECIDED).sum()),
         "violation": int((status == VIOLATION).sum()),
@@ -183,10 +190,14 @@ def main() -> None:
     ]
     _exact_policy()
     result["policy_exact"] = refined(p, cand, args.certificate, args.cells, "affine")
-    print("\nrefined sample (default budget)  certified  undecided  violation  leaves  seconds")
+    print(
+        "\nrefined sample (default budget)  certified (with a zero)  undecided  violation  ε"
+        "       leaves  seconds"
+    )
     for r in [*result["refined"], {**result["policy_exact"], "lie_bound": "affine, exact policy*"}]:
         print(
-            f"{r['lie_bound']:<32} {r['certified']:>9} {r['undecided']:>10} {r['violation']:>10}"
+            f"{r['lie_bound']:<32} {r['certified']:>9} ({r['certified_with_zero']:>4})"
+            f" {r['undecided']:>10} {r['violation']:>10} {100 * r['epsilon']:>5.1f} %"
             f" {r['leaves']:>7} {r['seconds']:>8.1f}"
         )
     print("* unsound diagnostic: the policy as its CROWN mid-plane, the relaxation gap dropped")
