@@ -175,9 +175,7 @@ def held_enclosure(
     return out_lo, out_hi, e32
 
 
-def _leaf_bounds_rows(
-    p: Problem, tight: bool, affine: bool, lo: F64, hi: F64, *start: F64
-) -> tuple[F64, ...]:
+def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64, *start: F64) -> tuple[F64, ...]:
     b_lo, b_hi, g_lo, g_hi = p.barrier.value_and_gradient_bounds(lo, hi, tight=tight)
     v_lo, v_hi = variable_boxes(p, lo, hi)
     held: tuple[F64, ...] = ()
@@ -195,9 +193,30 @@ def _leaf_bounds_rows(
     fd = list(p.f_dims)
     lie_lo = dot_lower(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])
     lie_hi = dot_upper(g_lo, g_hi, f_lo[:, fd], f_hi[:, fd])
-    if affine and (form := lie_form.lie_bounds(p, v_lo, v_hi)) is not None:
-        lie_lo, lie_hi = np.fmax(lie_lo, form[0]), np.fmin(lie_hi, form[1])  # both enclose L_f B
     return b_lo, b_hi, g_lo, g_hi, lie_lo, lie_hi, *held
+
+
+def _tighten_lie(p: Problem, lo: F64, hi: F64, lb: LeafBounds, enough: float | None) -> None:
+    """Intersect the Lie bounds with the affine form's (both enclose L_f B), on the leaves where
+    that can change whether the lower bound exceeds ``enough``: not already above it, and an
+    upper bound above it (None: on every leaf). The form runs on fixed row batches of those
+    leaves, so a leaf's bounds depend on that leaf only."""
+    open_ = np.ones(lo.shape[0], dtype=bool)
+    if enough is not None:
+        open_ = ~(lb.lie_lo > enough) & ~(lb.lie_hi <= enough)
+    rows = np.nonzero(open_)[0]
+    if rows.size == 0:
+        return
+    v_lo, v_hi = variable_boxes(p, lo[rows], hi[rows])
+
+    def form(a: F64, b: F64) -> tuple[F64, F64]:
+        out = lie_form.lie_bounds(p, a, b)
+        assert out is not None
+        return out
+
+    f_lo, f_hi = map_fixed_batches(form, [v_lo, v_hi])
+    lb.lie_lo[rows] = np.fmax(lb.lie_lo[rows], f_lo)
+    lb.lie_hi[rows] = np.fmin(lb.lie_hi[rows], f_hi)
 
 
 def leaf_bounds(
@@ -208,12 +227,14 @@ def leaf_bounds(
     tight: bool = True,
     start: tuple[F64, F64, F64] | None = None,
     lie: str = "interval",
+    enough: float | None = None,
 ) -> LeafBounds:
     """Barrier, gradient and Lie-derivative bounds over each leaf (rows of lo/hi); in the
     sample-and-hold loop also each leaf's hold-period enclosure, contracted from ``start``
     (the enclosures of boxes containing the leaves, and their float32 error bounds: (n, 0) for
     an exact controller) when given, else from D. ``lie = "affine"`` intersects the Lie bound
-    with its affine-arithmetic form (:mod:`abfcert.check.lie_form`) where that applies."""
+    with its affine-arithmetic form (:mod:`abfcert.check.lie_form`) where that applies, on the
+    leaves whose interval lower bound is not above ``enough`` (None: on all)."""
     if lo.shape[0] == 0:
         e = np.empty(0)
         g = np.empty((0, lo.shape[1]))
@@ -221,9 +242,11 @@ def leaf_bounds(
         e32 = np.empty((0, 0))
         return LeafBounds(e, e, g, g, e, e, *((held, held, e32) if p.hold_dt is not None else ()))
     arrays = [lo, hi, *(start or ())]
-    affine = lie == "affine"
-    out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, affine, a, b, *s), arrays)
-    return LeafBounds(*out)
+    out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, a, b, *s), arrays)
+    lb = LeafBounds(*out)
+    if lie == "affine" and lie_form.supported(p):
+        _tighten_lie(p, lo, hi, lb, enough)
+    return lb
 
 
 def gradient_bounds(p: Problem, lo: F64, hi: F64, *, tight: bool = True) -> tuple[F64, F64]:

@@ -25,6 +25,13 @@ def certifies(p: Problem, lb: LeafBounds, tau: float) -> np.ndarray:
     return np.where(np.isnan(total), False, total > tau)
 
 
+def lie_enough(p: Problem, s: Settings) -> float | None:
+    """The Lie lower bound above which a leaf is certified whatever its other bounds (the
+    boundary condition: τ), so a tighter Lie bound need not be computed there; None for the γ
+    form, whose test also reads B."""
+    return s.tau if p.gamma is None else None
+
+
 def interior_failures(
     p: Problem, grid: Grid, s: Settings, cells: np.ndarray
 ) -> tuple[int, np.ndarray]:

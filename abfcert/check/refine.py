@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from abfcert.check.bounds import LeafBounds, leaf_bounds, value_bounds
-from abfcert.check.condition import certifies
+from abfcert.check.condition import certifies, lie_enough
 from abfcert.check.geometry import level_set_area
 from abfcert.check.grid import split, split_along, split_mask
 from abfcert.check.problem import Problem
@@ -212,7 +212,9 @@ def _next_level(p: Problem, s: Settings, c: _Cells, active: Leaves, level: int) 
     c.depth[np.unique(parent)] = level
     held = active.held
     start = None if held is None else (held[0][keep], held[1][keep], held[2][keep])
-    clb = leaf_bounds(p, ch_lo, ch_hi, tight=s.tight, start=start, lie=s.lie_bound)
+    clb = leaf_bounds(
+        p, ch_lo, ch_hi, tight=s.tight, start=start, lie=s.lie_bound, enough=lie_enough(p, s)
+    )
     good = certifies(p, clb, s.tau)
     np.add.at(
         c.area_total,

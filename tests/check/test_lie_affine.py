@@ -144,6 +144,18 @@ def test_unsupported_loops_fall_back_to_the_interval_bound() -> None:
     assert lie_form.lie_bounds(p, *variable_boxes(p, lo, hi)) is None
 
 
+def test_the_form_only_where_it_can_matter_decides_the_same() -> None:
+    """``enough = τ`` skips the leaves the interval bound already decides: same decisions."""
+    from abfcert.check.condition import certifies
+
+    p = _five_d()
+    lo, hi = _leaves(p, 512, 0.125, seed=5)
+    every = leaf_bounds(p, lo, hi, lie="affine")
+    some = leaf_bounds(p, lo, hi, lie="affine", enough=1e-9)
+    assert (certifies(p, every, 1e-9) == certifies(p, some, 1e-9)).all()
+    assert certifies(p, every, 1e-9).any() and not certifies(p, every, 1e-9).all()
+
+
 def test_it_decides_at_least_what_the_interval_bound_decides() -> None:
     c = kinematic_stanley((16, 16, 6))
     a = run(c, depth=2)
