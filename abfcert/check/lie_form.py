@@ -149,12 +149,7 @@ def _saturated(p: Problem, u: af.Form, inside: bool) -> af.Form:
     if within.all():
         return u
     clipped = Interval(np.clip(r.lo, lo, hi), np.clip(r.hi, lo, hi))
-    k = af.constant(clipped, u.n_symbols)
-    return af.Form(
-        np.where(within, u.c, k.c),
-        np.where(within[..., None], u.a, k.a),
-        Interval(np.where(within, u.e.lo, k.e.lo), np.where(within, u.e.hi, k.e.hi)),
-    )
+    return af.where(within, u, af.constant(clipped, u.n_symbols))
 
 
 def lie_bounds(p: Problem, v_lo: F64, v_hi: F64) -> tuple[F64, F64] | None:

@@ -205,7 +205,7 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     default="interval",
     show_default=True,
     help="the Lie-derivative bound: the interval dot product, or that intersected with its "
-    "affine-arithmetic form over the leaf (tighter on small leaves, about 3x the cost a leaf)",
+    "affine-arithmetic form over the leaf (tighter on small leaves; about twice the check time)",
 )
 @click.option(
     "--workers",

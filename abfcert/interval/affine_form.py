@@ -159,13 +159,15 @@ def _narrower(x: Form, fallback: Interval) -> Form:
     :data:`FALLBACK_RATIO` times wider (or unknown)."""
     r = range_of(x)
     worse = ~((r.hi - r.lo) <= FALLBACK_RATIO * (fallback.hi - fallback.lo))
-    if not worse.any():
-        return x
-    k = constant(fallback, x.n_symbols)
+    return where(worse, constant(fallback, x.n_symbols), x) if worse.any() else x
+
+
+def where(mask: np.ndarray, x: Form, y: Form) -> Form:
+    """Per element, ``x`` where ``mask`` holds, else ``y`` (forms of one shape)."""
     return Form(
-        np.where(worse, k.c, x.c),
-        np.where(worse[..., None], k.a, x.a),
-        Interval(np.where(worse, k.e.lo, x.e.lo), np.where(worse, k.e.hi, x.e.hi)),
+        np.where(mask, x.c, y.c),
+        np.where(mask[..., None], x.a, y.a),
+        Interval(np.where(mask, x.e.lo, y.e.lo), np.where(mask, x.e.hi, y.e.hi)),
     )
 
 
