@@ -38,14 +38,12 @@ FIVE_D = ROOT / "certificates" / "dynamic-5d"
 
 
 def _point_lie(p: Any, x: np.ndarray, kappa: float) -> np.ndarray:
-    var = np.empty((x.shape[0], len(p.variables)))
-    var[:, : x.shape[1]] = x
-    var[:, list(p.disturbance_columns)] = kappa
-    u = np.clip(p.policy.points(var), p.control_lo, p.control_hi)
-    ins = [x[:, i] for i in range(x.shape[1])] + [u[:, j] for j in range(u.shape[1])]
-    ins += [var[:, c] for c in p.disturbance_columns]
-    f = np.stack(p.f.evaluate_point(ins), axis=1)
-    return (p.barrier.gradient_points(x) * f[:, list(p.f_dims)]).sum(axis=1)  # type: ignore[no-any-return]
+    """Float L_f B at the points, κ fixed (the witness search's own evaluation)."""
+    from abfcert.check.witness import lie_points
+
+    fixed = np.broadcast_to(p.var_lo, (x.shape[0], p.var_lo.size)).copy()
+    fixed[:, list(p.disturbance_columns)] = kappa
+    return lie_points(p, x, fixed)  # type: ignore[no-any-return]
 
 
 def widths(p: Any, n: int, levels: int, seed: int) -> list[dict[str, Any]]:

@@ -23,6 +23,7 @@ from click.testing import CliRunner
 from abfcert.check import lie_form
 from abfcert.check.bounds import leaf_bounds, variable_boxes
 from abfcert.check.problem import Problem, compile_candidate
+from abfcert.check.witness import lie_points
 from abfcert.cli.main import cli
 from abfcert.interval import affine_form as af
 from abfcert.interval.core import Interval
@@ -51,14 +52,10 @@ def _leaves(p: Problem, n: int, shrink: float, seed: int) -> tuple[np.ndarray, n
 
 
 def _point_lie(p: Problem, x: np.ndarray, kappa: float) -> np.ndarray:
-    var = np.empty((x.shape[0], len(p.variables)))
-    var[:, : x.shape[1]] = x
-    var[:, list(p.disturbance_columns)] = kappa
-    u = np.clip(p.policy.points(var), p.control_lo, p.control_hi)
-    ins = [x[:, i] for i in range(x.shape[1])] + [u[:, j] for j in range(u.shape[1])]
-    ins += [var[:, c] for c in p.disturbance_columns]
-    f = np.stack(p.f.evaluate_point(ins), axis=1)
-    return (p.barrier.gradient_points(x) * f[:, list(p.f_dims)]).sum(axis=1)  # type: ignore[no-any-return]
+    """Float L_f B at the points, κ fixed (the witness search's own evaluation)."""
+    fixed = np.broadcast_to(p.var_lo, (x.shape[0], p.var_lo.size)).copy()
+    fixed[:, list(p.disturbance_columns)] = kappa
+    return lie_points(p, x, fixed)  # type: ignore[no-any-return]
 
 
 def _misses(
