@@ -106,6 +106,9 @@ class BarrierConfig:
     # the uncertified cells (cyclic split, ``refine_leaves`` leaves each) and learn from those
     refine_sample: int = 0
     refine_leaves: int = 512
+    # the side conditions' counterexamples: the prescribed-sign cells where float B is most
+    # wrong, this many, worst first (quickcheck.QuickChecker.sign_failures); 0: a random pick
+    worst_signs: int = 0
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -118,6 +121,8 @@ class BarrierConfig:
         if self.refine_sample == 0:
             for k in ("refine_sample", "refine_leaves"):
                 d.pop(k)
+        if self.worst_signs == 0:  # every earlier record stays as it was
+            d.pop("worst_signs")
         return d
 
     def partial_fields_used(self) -> bool:
@@ -517,6 +522,7 @@ def run_barrier(
             refine_sample=cfg.refine_sample,
             refine_leaves=cfg.refine_leaves,
             seed=cfg.seed,
+            worst_signs=cfg.worst_signs,
         ) as qc,
         bar("adversarial rounds", cfg.max_rounds + 1, enabled=show_progress) as b,
     ):

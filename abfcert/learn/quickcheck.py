@@ -137,9 +137,11 @@ class QuickChecker:
         refine_sample: int = 0,
         refine_leaves: int = 512,
         seed: int = 0,
+        worst_signs: int = 0,
     ) -> None:
         from abfcert.check.grid import Grid
 
+        self.worst_signs = worst_signs
         self.refine_sample = refine_sample
         self.refine_leaves = refine_leaves
         self._rng = np.random.default_rng(seed)
@@ -166,7 +168,11 @@ class QuickChecker:
 
     def sign_failures(self, problem: Any, barrier: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         """Centres of prescribed-sign cells whose interval bound of B (no refinement) does not
-        prove the sign: (must be unsafe, must be safe)."""
+        prove the sign: (must be unsafe, must be safe). With ``worst_signs = n``: instead, in
+        each failing cell the point of the centre and eight seeded random ones where float B is
+        most wrong, the ``n`` most wrong first. In 4-D and up most failing cells fail by the
+        bound's looseness only, and a random pick of them rarely meets the cells where B
+        really has the wrong sign."""
         from abfcert.check.bounds import value_bounds
 
         out = []
@@ -183,8 +189,27 @@ class QuickChecker:
                 continue
             b_lo, b_hi = value_bounds(problem, lo[k], hi[k])
             fails = b_hi >= 0 if sign < 0 else b_lo < 0
-            out.append(x[k[fails]])
+            k = k[fails]
+            out.append(self._most_wrong(problem, lo[k], hi[k], sign) if self.worst_signs else x[k])
         return out[0], out[1]
+
+    def _most_wrong(self, problem: Any, lo: np.ndarray, hi: np.ndarray, sign: float) -> np.ndarray:
+        """Per cell the most wrong of its centre and 8 random points (float B against the
+        prescribed ``sign``), then the :attr:`worst_signs` most wrong cells, worst first."""
+        n, d = lo.shape
+        pts = np.concatenate(
+            [
+                (0.5 * lo + 0.5 * hi)[:, None, :],
+                lo[:, None, :] + (hi - lo)[:, None, :] * self._rng.random((n, 8, d)),
+            ],
+            axis=1,
+        )
+        b = problem.barrier.points(pts.reshape(-1, d))
+        wrong = -sign * b.reshape(n, 9)  # > 0: float B has the wrong sign there
+        j = np.argmax(wrong, axis=1)
+        rows = np.arange(n)
+        order = np.argsort(-wrong[rows, j], kind="stable")[: self.worst_signs]
+        return pts[rows, j][order]  # type: ignore[no-any-return]
 
     def run(self, data: bytes, barrier: dict[str, Any], mode: str = "interval") -> QuickResult:
         import abfcert

@@ -126,3 +126,40 @@ def test_the_refined_estimate_is_the_checks_epsilon_when_every_open_cell_is_samp
     assert q.uncertified == full.counts.uncertified
     assert q.certified_with_zero == full.counts.certified_with_zero
     assert q.epsilon == pytest.approx(full.epsilon.cells, abs=1e-12)
+
+
+def test_worst_sign_counterexamples_are_where_b_is_wrong() -> None:
+    """B = tanh(4(x₀ + 0.8)) − tanh(4(x₀ − 0.8)) − 1 (a tanh barrier, the learner's kind), and
+    an initial box reaching past its zero level at x₀ ≈ ±0.8. The plain pick returns every
+    failing cell's centre; ``worst_signs`` returns that many points, worst first, each where
+    B < 0 and at least as wrong as the centres."""
+    from abfcert.learn.quickcheck import QuickChecker
+
+    n, cells, k, a = 4, 8, 4.0, 0.8
+    cand = ball(n, cells)
+    w1 = [[k] + [0.0] * (n - 1), [k] + [0.0] * (n - 1)]
+    cand["barrier"] = {
+        "inputs": [{"source": f"x{i}", "offset": 0.0, "scale": 1.0} for i in range(n)],
+        "layers": [
+            {"weights": w1, "bias": [k * a, -k * a], "activation": "tanh"},
+            {"weights": [[1.0, -1.0]], "bias": [-1.0], "activation": "identity"},
+        ],
+    }
+    box = (np.array([-1.0] + [-0.7] * (n - 1)), np.array([1.0] + [0.7] * (n - 1)))
+    data, block = to_bytes(cand), cand["barrier"]
+    lo, hi = np.full(n, -1.5), np.full(n, 1.5)
+
+    def safe_side(worst: int) -> np.ndarray:
+        qc = QuickChecker(lo, hi, (cells,) * n, workers=1, worst_signs=worst)
+        qc.set_cells([], [box])
+        return qc.run(data, block).must_be_safe
+
+    def b(x: np.ndarray) -> np.ndarray:
+        return np.tanh(k * (x[:, 0] + a)) - np.tanh(k * (x[:, 0] - a)) - 1.0  # type: ignore[no-any-return]
+
+    plain, worst = safe_side(0), safe_side(40)
+    assert plain.shape[0] == 2 * 4 ** (n - 1)  # the cells at 0.75 ≤ |x₀| ≤ 1.125
+    assert worst.shape[0] == 40 and (b(worst) < 0).all()
+    assert (np.diff(b(worst)) >= 0).all()  # most wrong first
+    assert b(worst).max() < b(plain).min() < 0  # deeper into the wrong side than any centre
+    assert (np.abs(worst[:, 0]) <= 1.125).all()  # in the cells meeting the box
