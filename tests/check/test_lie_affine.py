@@ -89,6 +89,7 @@ def test_the_form_contains_the_lie_derivative_on_5d_leaves(shrink: float) -> Non
     assert _misses(p, lo, hi, (both.lie_lo, both.lie_hi)) == 0
     if shrink < 0.1:  # on small leaves the form is the tighter one on most rows
         assert (bound[0] > plain.lie_lo).mean() > 0.5
+        assert (both.lie_lo > plain.lie_lo).mean() > 0.5  # and leaf_bounds uses it
 
 
 def _control_misses(p: Problem, lo: np.ndarray, hi: np.ndarray) -> int:
