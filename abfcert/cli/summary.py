@@ -36,9 +36,18 @@ def _header(pred: cm.Predicate, console: Console) -> None:
     console.print(
         f"[bold]{pred.candidate.name}[/bold]  (candidate sha256 {pred.candidate.sha256[:16]}…)"
     )
+    st = pred.settings
+    extras = "".join(  # the refinement and Lie-bound options, when not the defaults
+        f", {label} {value}"
+        for label, value, default in (
+            ("split", st.split, "all"),
+            ("Lie bound", st.lie_bound, "interval"),
+        )
+        if value != default
+    )
     console.print(
         f"grid {' × '.join(map(str, g.cells))} = {g.total:,} cells over ({', '.join(g.dims)}); "
-        f"mode {pred.settings.mode}, τ = {pred.settings.tau:g}"
+        f"mode {st.mode}, τ = {st.tau:g}{extras}"
     )
     ref = pred.refinement
     if ref is not None:

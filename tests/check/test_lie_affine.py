@@ -170,8 +170,10 @@ def test_an_affine_certificate_rechecks(tmp_path: Path) -> None:
     cert = tmp_path / "c.cert.json"
     runner = CliRunner()
     args = ["check", str(cand), "-o", str(cert), "--workers", "1", "--quiet", "--depth", "1"]
-    res = runner.invoke(cli, [*args, "--lie-bound", "affine", "--require", "estimated rejected"])
+    loud = [a for a in args if a != "--quiet"]  # the summary on stdout
+    res = runner.invoke(cli, [*loud, "--lie-bound", "affine", "--require", "estimated rejected"])
     assert res.exit_code == 0, res.output
+    assert "τ = 1e-09, Lie bound affine" in res.output  # the summary names the option
     statement = json.loads(base64.b64decode(json.loads(cert.read_bytes())["payload"]))
     assert statement["predicate"]["settings"]["lie_bound"] == "affine"
     res = runner.invoke(cli, ["verify", str(cert), "--candidate", str(cand), "--recheck"])
