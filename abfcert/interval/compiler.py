@@ -302,10 +302,10 @@ def _eval_interval(
         for t in a[1:]:
             acc = iv.maximum(acc, t)
         return acc
-    return _INTERVAL_UNARY[op](a[0])
+    return INTERVAL_UNARY[op](a[0])
 
 
-_INTERVAL_UNARY: dict[str, Callable[[Interval], Interval]] = {
+INTERVAL_UNARY: dict[str, Callable[[Interval], Interval]] = {  # also the form evaluator's
     "sin": iv.sin,
     "cos": iv.cos,
     "tan": iv.tan,

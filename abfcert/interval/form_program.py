@@ -16,7 +16,8 @@ from fractions import Fraction
 
 from abfcert.interval import affine_form as af
 from abfcert.interval import elementary as iv
-from abfcert.interval.compiler import _INTERVAL_UNARY, Program
+from abfcert.interval.activations import tanh_d1
+from abfcert.interval.compiler import INTERVAL_UNARY, Program
 from abfcert.interval.core import Interval, div, mul, square
 
 
@@ -44,10 +45,6 @@ def _d_sqrt(x: Interval) -> Interval:
     return div(_one(x), mul(Interval.exact(2, x.shape), iv.sqrt(x)))
 
 
-def _d_tanh(x: Interval) -> Interval:
-    return _one(x) - square(iv.tanh(x))
-
-
 DERIVATIVES = {
     "sin": iv.cos,
     "cos": lambda x: -iv.sin(x),
@@ -56,7 +53,7 @@ DERIVATIVES = {
     "exp": iv.exp,
     "log": _recip,
     "sqrt": _d_sqrt,
-    "tanh": _d_tanh,
+    "tanh": tanh_d1,
 }
 
 
@@ -104,7 +101,7 @@ def evaluate_forms(program: Program, inputs: Sequence[af.Form]) -> list[af.Form]
         elif op == "pow":
             vals.append(_power(a[0], int(value)))  # type: ignore[call-overload]
         elif op in DERIVATIVES:
-            vals.append(af.apply(a[0], _INTERVAL_UNARY[op], DERIVATIVES[op]))
+            vals.append(af.apply(a[0], INTERVAL_UNARY[op], DERIVATIVES[op]))
         else:
             vals.append(af.constant(_fallback(op, [af.range_of(t) for t in a]), k))
     return [vals[i] for i in program.outputs]
@@ -119,4 +116,4 @@ def _fallback(op: str, r: list[Interval]) -> Interval:
         for t in r[1:]:
             acc = fn(acc, t)
         return acc
-    return _INTERVAL_UNARY[op](r[0])
+    return INTERVAL_UNARY[op](r[0])

@@ -584,8 +584,10 @@ def run_barrier(
             done = r >= cfg.max_rounds or (r >= 1 and stale >= cfg.patience)
             cx = _limit(rng, q.counterexamples, cfg.max_counterexamples)
             lab = relabel(cx, ts.safe, ts.unsafe, instance.lo, instance.hi, k=cfg.knn_k)
-            neg = _limit(rng, q.must_be_unsafe, cfg.max_counterexamples)
-            pos = _limit(rng, q.must_be_safe, cfg.max_counterexamples)
+            # worst_signs orders them worst first: keep the head, not a random pick
+            pick = _head if cfg.worst_signs else _limit
+            neg = pick(rng, q.must_be_unsafe, cfg.max_counterexamples)
+            pos = pick(rng, q.must_be_safe, cfg.max_counterexamples)
             entry["added_safe"], entry["added_unsafe"] = (
                 int(lab.sum()) + pos.shape[0],
                 int((~lab).sum()) + neg.shape[0],
@@ -719,6 +721,11 @@ def _rank(e: dict[str, Any]) -> float:
 
 def _limit(rng: np.random.Generator, x: np.ndarray, n: int) -> np.ndarray:
     return x if x.shape[0] <= n else x[rng.choice(x.shape[0], n, replace=False)]
+
+
+def _head(rng: np.random.Generator, x: np.ndarray, n: int) -> np.ndarray:
+    """The first ``n`` rows (``rng`` unused: the same call shape as :func:`_limit`)."""
+    return x[:n]
 
 
 def _pct(x: float | None) -> str:
