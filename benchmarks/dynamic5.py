@@ -15,7 +15,15 @@ dynamic-bicycle barrier stands.
   say), and a seeded sample of its boundary cells refined with the default leaf budget:
   the share certified, the seconds per cell, and the full refinement extrapolated from them
   — once with each refinement split (``all``: 2^d children a level; ``cyclic``: two, the
-  dimensions in turn), the leaves of the cells each certifies counted apart.
+  dimensions in turn), the leaves of the cells each certifies counted apart, and the
+  sample's ε (its uncertified cells against those plus its certified cells with a proven
+  zero, as the certificate counts). Also the rules that reject a candidate whatever its ε,
+  proved as the check proves them: enclosure on every cell touching ∂D (cells unproved, and
+  those where B ≥ 0 is proved at a point, by face) and separation on the unsafe and initial
+  boxes; and the shape of {B ≥ 0}: its cells proved inside, and its principal standard
+  deviations in base-cell units (a set thinner than a few cells along some axis has almost
+  no inside cells, and every cell across it is a boundary cell). A candidate's entry is
+  stored under its ``--label``.
 
 Prints tables and writes ``benchmarks/results/dynamic5.json``. Run with the machine's load
 (``uptime``) recorded beside it: every time here is wall time.
@@ -161,6 +169,64 @@ def _zero_level(p: Any, rng: np.random.Generator, n: int = 20_000) -> np.ndarray
     return 0.5 * (a + b)  # type: ignore[no-any-return]
 
 
+def _shape(p: Any, grid: Any, rng: np.random.Generator, n: int = 400_000) -> dict[str, Any]:
+    """Principal standard deviations of uniform points of {B ≥ 0}, in base-cell units."""
+    x = rng.uniform(p.domain_lo, p.domain_hi, (n, p.n_dims))
+    z = x[p.barrier.points(x) >= 0] / (np.asarray(p.domain_hi) - p.domain_lo) * grid.shape
+    if z.shape[0] < 2 * p.n_dims:
+        return {"points": int(z.shape[0])}
+    w, v = np.linalg.eigh(np.cov(z.T))
+    return {
+        "points": int(z.shape[0]),
+        "principal_std_cells": [round(float(a), 3) for a in np.sqrt(np.maximum(w, 0.0))],
+        "thinnest_axis": [round(float(a), 3) for a in v[:, 0]],
+    }
+
+
+def _side_conditions(p: Any, cand: Any, grid: Any, s: Any, status: np.ndarray) -> dict[str, Any]:
+    """Enclosure and separation, proved as the check proves them (same settings)."""
+    from abfcert.check.enclosure import enclosure_failures
+    from abfcert.check.separation import check_box
+
+    t = time.perf_counter()
+    touching = np.nonzero(grid.touches_boundary(np.arange(grid.n_cells, dtype=np.int64)))[0]
+    failed, refuted = [], []
+    for k in range(0, touching.size, 20_000):
+        chunk = touching[k : k + 20_000]
+        f, _, r, _ = enclosure_failures(p, grid, s, chunk, status[chunk])
+        failed.append(f)
+        refuted.append(r)
+    bad, wrong = np.concatenate(failed), np.concatenate(refuted)
+    idx = grid.multi_index(wrong)
+    faces = {}
+    for i, dim in enumerate(p.dims):
+        faces[f"{dim}_lo"] = int((idx[i] == 0).sum())
+        faces[f"{dim}_hi"] = int((idx[i] == grid.shape[i] - 1).sum())
+    boxes = []
+    for kind, group in (("unsafe", cand.unsafe), ("initial", cand.initial)):
+        for i, box in enumerate(group):
+            r = check_box(p, grid, s, box, i, unsafe=kind == "unsafe", status=status)
+            boxes.append(
+                {"kind": kind, "index": i, "cells": r.cells, "proved": r.proved}
+                | {"failed_cells": r.failed_cells, "proven_failures": r.proven}
+            )
+    return {
+        "enclosure_cells": int(touching.size),
+        "enclosure_unproved": int(bad.size),
+        "enclosure_proven_failures": int(wrong.size),
+        "enclosure_proven_failures_by_face": faces,
+        "separation": boxes,
+        "seconds": round(time.perf_counter() - t, 2),
+    }
+
+
+def _epsilon(certified: np.ndarray, zero: np.ndarray) -> float | None:
+    """The certificate's ε over a sample: uncertified / (uncertified + certified with a zero)."""
+    bad = int((~certified).sum())
+    den = bad + int((certified & zero).sum())
+    return bad / den if den else None
+
+
 def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[str, Any]:
     from dataclasses import replace
 
@@ -169,8 +235,9 @@ def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[s
     from abfcert.check.grid import Grid
     from abfcert.check.problem import compile_candidate
     from abfcert.check.settings import Settings
-    from abfcert.check.status import BOUNDARY
+    from abfcert.check.status import BOUNDARY, INSIDE
     from abfcert.check.witness import lie_points
+    from abfcert.check.zeros import proven_zeros
     from abfcert.schema import load_candidate
 
     data = path.read_bytes()
@@ -198,6 +265,7 @@ def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[s
     t_classify = time.perf_counter() - t
     boundary = np.nonzero(status == BOUNDARY)[0]
     pick = np.sort(rng.choice(boundary, size=min(sample, boundary.size), replace=False))
+    zero, _ = proven_zeros(p, *grid.boxes(pick))
     splits = {}
     for split in ("all", "cyclic"):
         s_k = replace(s, split=split)
@@ -215,6 +283,7 @@ def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[s
             if ok.any()
             else None,
             "max_depth": int(r_k.depth.max()) if r_k.depth.size else 0,
+            "epsilon": _epsilon(ok, zero),
             "seconds": round(t_k, 2),
             "extrapolated_refinement_seconds": round(t_k / max(1, pick.size) * boundary.size),
         }
@@ -227,7 +296,10 @@ def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[s
         "grid": list(cand.grid.cells),
         "base_cells": grid.n_cells,
         "boundary_cells": int(boundary.size),
+        "inside_cells": int((status == INSIDE).sum()),
         "classify_seconds": round(t_classify, 2),
+        "shape": _shape(p, grid, rng),
+        "side_conditions": _side_conditions(p, cand, grid, s, status),
         "inside_volume_share": float(inside.mean()),
         "face_share_b_nonnegative": faces,
         "zero_points": int(x.shape[0]),
@@ -239,6 +311,7 @@ def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[s
         "sample_undecided": int((r.status == UNDECIDED).sum()),
         "sample_leaves": int(r.leaves.sum()),
         "sample_max_depth": int(r.depth.max()) if r.depth.size else 0,
+        "sample_epsilon": _epsilon(r.status == CERTIFIED, zero),
         "sample_seconds": round(t_refine, 2),
         "seconds_per_boundary_cell": round(per_cell, 3),
         "extrapolated_refinement_seconds": round(per_cell * boundary.size, 0),
@@ -262,7 +335,8 @@ def main() -> None:
     if not args.no_scaling:
         result["scaling"] = scaling()
     if args.candidate is not None:
-        result["candidate"] = candidate(args.candidate, args.sample, label=args.label)
+        entry = candidate(args.candidate, args.sample, label=args.label)
+        result.setdefault("candidates", {})[entry["candidate"]] = entry
     result["load_average_at_end"] = list(os.getloadavg())
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=1) + "\n")
