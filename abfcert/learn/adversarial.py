@@ -573,6 +573,8 @@ def run_barrier(
             entry["sign_failures"] = int(
                 q.enclosure_failed + q.must_be_unsafe.shape[0] + q.must_be_safe.shape[0]
             )
+            if q.sign_wrong is not None:
+                entry["sign_wrong"] = list(q.sign_wrong)  # must be unsafe, must be safe
             violations = q.uncertified + entry["sign_failures"]
             if best_unc is None or violations < best_unc:
                 best_unc, stale = violations, 0
@@ -711,12 +713,16 @@ def _label(block: dict[str, Any]) -> str:
     return str(block.get("name", "analytic")).split(" ")[0][:100]
 
 
-def _rank(e: dict[str, Any]) -> float:
+def _rank(e: dict[str, Any]) -> tuple[int, float]:
     """The quick check's largest per-class ε plus the share of sign failures (prescribed-sign
     cells not proved without refinement); smaller is better. Refinement in the final check
-    usually settles both, so neither is a veto."""
+    usually settles both, so neither is a veto. Before both, with ``worst_signs``: the
+    prescribed-sign cells where float B has the wrong sign at a point (``sign_wrong``), which
+    no refinement settles: the check proves such a failure and rejects the candidate whatever
+    its ε (in 5-D they fall over many rounds while the estimated ε rises)."""
     vv = e["verdict_value"]
-    return (1.0 if vv is None else float(vv)) + e.get("sign_failures", 0) / max(1, e["boundary"])
+    share = e.get("sign_failures", 0) / max(1, e["boundary"])
+    return int(sum(e.get("sign_wrong", ()))), (1.0 if vv is None else float(vv)) + share
 
 
 def _limit(rng: np.random.Generator, x: np.ndarray, n: int) -> np.ndarray:

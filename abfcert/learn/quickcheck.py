@@ -57,6 +57,8 @@ class QuickResult:
     must_be_unsafe: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
     must_be_safe: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
     mode: str = "interval"
+    # worst_signs: prescribed-sign cells with B wrong at a point (must be unsafe, must be safe)
+    sign_wrong: tuple[int, int] | None = None
 
 
 Boxes = list[tuple[np.ndarray, np.ndarray]]
@@ -153,32 +155,54 @@ class QuickChecker:
         empty = (np.empty((0, lo.size)), np.empty((0, lo.size)))
         self._neg: tuple[np.ndarray, np.ndarray] = empty
         self._pos: tuple[np.ndarray, np.ndarray] = empty
+        self._neg_part: tuple[np.ndarray, np.ndarray] = empty
+        self._pos_part: tuple[np.ndarray, np.ndarray] = empty
+        # worst_signs: the last call's wrong-signed cells (must be unsafe, must be safe)
+        self.sign_wrong: tuple[int, int] | None = None
 
     def set_cells(self, unsafe: Boxes, initial: Boxes) -> None:
         """Register the cells whose sign of B is prescribed: the unsafe boxes and the cells
-        touching ∂D (B < 0), the initial boxes (B ≥ 0); boxes as full (lo, hi) vectors."""
+        touching ∂D (B < 0), the initial boxes (B ≥ 0); boxes as full (lo, hi) vectors. Also,
+        for ``worst_signs``, the part of each cell where the check prescribes the sign, as the
+        check bounds it: a cell touching ∂D whole, else its intersection with the box."""
 
         def meeting(boxes: Boxes) -> np.ndarray:
             parts = [self.grid.cells_meeting(list(a), list(b)) for a, b in boxes]
             return np.unique(np.concatenate(parts)) if parts else np.empty(0, np.int64)
 
+        def parts(boxes: Boxes, whole: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            los, his = [self.grid.boxes(whole)[0]], [self.grid.boxes(whole)[1]]
+            for a, b in boxes:
+                c = np.setdiff1d(self.grid.cells_meeting(list(a), list(b)), whole)
+                lo, hi = self.grid.boxes(c)
+                los.append(np.maximum(lo, a))  # max/min of floats are exact
+                his.append(np.minimum(hi, b))
+            return np.concatenate(los), np.concatenate(his)
+
         faces = np.nonzero(self.grid.touches_boundary(np.arange(self.grid.n_cells)))[0]
         self._neg = self.grid.boxes(np.union1d(meeting(unsafe), faces))
         self._pos = self.grid.boxes(meeting(initial))
+        self._neg_part = parts(unsafe, faces)
+        self._pos_part = parts(initial, np.empty(0, np.int64))
 
     def sign_failures(self, problem: Any, barrier: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         """Centres of prescribed-sign cells whose interval bound of B (no refinement) does not
         prove the sign: (must be unsafe, must be safe). With ``worst_signs = n``: instead, in
-        each failing cell the point of the centre and eight seeded random ones where float B is
-        most wrong, the ``n`` most wrong first. In 4-D and up most failing cells fail by the
-        bound's looseness only, and a random pick of them rarely meets the cells where B
-        really has the wrong sign."""
+        the part of each failing cell where the check prescribes the sign, the point of its
+        centre and eight seeded random ones where float B is most wrong, the ``n`` most wrong
+        first; and :attr:`sign_wrong` counts, per side, the cells where float B has the wrong
+        sign at one of them (the check proves such a failure at a point, and rejects the
+        candidate whatever its ε). In 4-D and up most failing cells fail by the bound's
+        looseness only, and a random pick of them rarely meets the cells where B really has
+        the wrong sign."""
         from abfcert.check.bounds import value_bounds
 
-        out = []
-        for (lo, hi), sign in ((self._neg, -1.0), (self._pos, 1.0)):
+        out, wrong = [], []
+        cells = (self._neg_part, self._pos_part) if self.worst_signs else (self._neg, self._pos)
+        for (lo, hi), sign in zip(cells, (-1.0, 1.0), strict=True):
             if lo.shape[0] == 0:  # no prescribed-sign cells registered
                 out.append(np.empty((0, lo.shape[1])))
+                wrong.append(0)
                 continue
             x = 0.5 * lo + 0.5 * hi
             b, g = barrier_screen(barrier, x)
@@ -186,16 +210,27 @@ class QuickChecker:
             k = np.nonzero(sign * b - reach <= 0.0)[0]
             if k.size == 0:
                 out.append(np.empty((0, x.shape[1])))
+                wrong.append(0)
                 continue
             b_lo, b_hi = value_bounds(problem, lo[k], hi[k])
             fails = b_hi >= 0 if sign < 0 else b_lo < 0
             k = k[fails]
-            out.append(self._most_wrong(problem, lo[k], hi[k], sign) if self.worst_signs else x[k])
+            if self.worst_signs:
+                pts, n_wrong = self._most_wrong(problem, lo[k], hi[k], sign)
+                out.append(pts)
+                wrong.append(n_wrong)
+            else:
+                out.append(x[k])
+        self.sign_wrong = (wrong[0], wrong[1]) if self.worst_signs else None
         return out[0], out[1]
 
-    def _most_wrong(self, problem: Any, lo: np.ndarray, hi: np.ndarray, sign: float) -> np.ndarray:
+    def _most_wrong(
+        self, problem: Any, lo: np.ndarray, hi: np.ndarray, sign: float
+    ) -> tuple[np.ndarray, int]:
         """Per cell the most wrong of its centre and 8 random points (float B against the
-        prescribed ``sign``), then the :attr:`worst_signs` most wrong cells, worst first."""
+        prescribed ``sign``), then the :attr:`worst_signs` most wrong cells, worst first; and
+        the number of cells where B has the wrong sign at one of the points (B ≥ 0 where it
+        must be negative, B < 0 where it must be nonnegative)."""
         n, d = lo.shape
         pts = np.concatenate(
             [
@@ -204,12 +239,14 @@ class QuickChecker:
             ],
             axis=1,
         )
-        b = problem.barrier.points(pts.reshape(-1, d))
-        wrong = -sign * b.reshape(n, 9)  # > 0: float B has the wrong sign there
+        b = problem.barrier.points(pts.reshape(-1, d)).reshape(n, 9)
+        wrong = -sign * b  # > 0 (or = 0 where B must be negative): the wrong sign
         j = np.argmax(wrong, axis=1)
         rows = np.arange(n)
-        order = np.argsort(-wrong[rows, j], kind="stable")[: self.worst_signs]
-        return pts[rows, j][order]  # type: ignore[no-any-return]
+        worst = wrong[rows, j]
+        n_wrong = int((worst >= 0).sum() if sign < 0 else (worst > 0).sum())
+        order = np.argsort(-worst, kind="stable")[: self.worst_signs]
+        return pts[rows, j][order], n_wrong
 
     def run(self, data: bytes, barrier: dict[str, Any], mode: str = "interval") -> QuickResult:
         import abfcert
@@ -257,6 +294,7 @@ class QuickChecker:
             must_be_unsafe=neg,
             must_be_safe=pos,
             mode=mode,
+            sign_wrong=self.sign_wrong,
         )
 
     def _refined_sample(self, result: Any) -> tuple[float, float, np.ndarray]:

@@ -132,7 +132,8 @@ def test_worst_sign_counterexamples_are_where_b_is_wrong() -> None:
     """B = tanh(4(x₀ + 0.8)) − tanh(4(x₀ − 0.8)) − 1 (a tanh barrier, the learner's kind), and
     an initial box reaching past its zero level at x₀ ≈ ±0.8. The plain pick returns every
     failing cell's centre; ``worst_signs`` returns that many points, worst first, each where
-    B < 0 and at least as wrong as the centres."""
+    B < 0, at least as wrong as the centres and inside the box itself (the part of the cell
+    where the check prescribes B ≥ 0), and counts the cells where B is wrong at a point."""
     from abfcert.learn.quickcheck import QuickChecker
 
     n, cells, k, a = 4, 8, 4.0, 0.8
@@ -149,10 +150,14 @@ def test_worst_sign_counterexamples_are_where_b_is_wrong() -> None:
     data, block = to_bytes(cand), cand["barrier"]
     lo, hi = np.full(n, -1.5), np.full(n, 1.5)
 
+    wrong: dict[int, tuple[int, int] | None] = {}
+
     def safe_side(worst: int) -> np.ndarray:
         qc = QuickChecker(lo, hi, (cells,) * n, workers=1, worst_signs=worst)
         qc.set_cells([], [box])
-        return qc.run(data, block).must_be_safe
+        q = qc.run(data, block)
+        wrong[worst] = q.sign_wrong
+        return q.must_be_safe
 
     def b(x: np.ndarray) -> np.ndarray:
         return np.tanh(k * (x[:, 0] + a)) - np.tanh(k * (x[:, 0] - a)) - 1.0  # type: ignore[no-any-return]
@@ -162,4 +167,16 @@ def test_worst_sign_counterexamples_are_where_b_is_wrong() -> None:
     assert worst.shape[0] == 40 and (b(worst) < 0).all()
     assert (np.diff(b(worst)) >= 0).all()  # most wrong first
     assert b(worst).max() < b(plain).min() < 0  # deeper into the wrong side than any centre
-    assert (np.abs(worst[:, 0]) <= 1.125).all()  # in the cells meeting the box
+    assert ((worst >= box[0]) & (worst <= box[1])).all()  # in the box, not only its cells
+    # the centre of each failing cell's part of the box, x₀ = ±0.875, already has B < 0; on
+    # the faces x_i = ±1.5 (i > 0) B > 0 wherever |x₀| < 0.8, against the enclosure rule
+    assert wrong[0] is None and wrong[40] is not None
+    assert wrong[40][1] == plain.shape[0] and wrong[40][0] > 0
+    # every failing cell's most wrong point: the count is exactly that of wrong-signed ones,
+    # fewer than the failing cells (most fail by the bound's looseness only)
+    qc = QuickChecker(lo, hi, (cells,) * n, workers=1, worst_signs=10**6)
+    qc.set_cells([], [box])
+    q = qc.run(data, block)
+    neg_wrong = int((b(q.must_be_unsafe) >= 0).sum())
+    assert q.sign_wrong == (neg_wrong, int((b(q.must_be_safe) < 0).sum()))
+    assert 0 < neg_wrong < q.must_be_unsafe.shape[0]

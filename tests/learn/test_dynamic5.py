@@ -68,3 +68,21 @@ def test_the_pipeline_runs_over_five_dimensions(tmp_path) -> None:  # type: igno
     (entry,) = res.rounds
     assert entry["boundary"] > 0 and len(entry["per_class"]) == 5
     assert "loop_check" not in entry  # the fully observed loop: interval quick checks
+
+
+def test_rounds_with_a_wrong_signed_side_condition_rank_last() -> None:
+    """With ``worst_signs`` a round where float B has the wrong sign in a prescribed-sign cell
+    ranks after every round with fewer such cells, whatever its ε (the check rejects it); the
+    ε-and-share order is kept among equals and when no round records the count."""
+    from abfcert.learn.adversarial import _rank
+
+    def entry(vv: float, wrong: list[int] | None = None) -> dict[str, object]:
+        e: dict[str, object] = {"verdict_value": vv, "sign_failures": 10, "boundary": 100}
+        return e if wrong is None else e | {"sign_wrong": wrong}
+
+    rounds = [entry(0.2, [30, 10]), entry(0.9, [3, 0]), entry(0.5, [1, 2]), entry(0.1, [0, 7])]
+    assert min(rounds, key=_rank) is rounds[2]
+    assert sorted(rounds, key=_rank) == [rounds[2], rounds[1], rounds[3], rounds[0]]
+    plain = [entry(0.4), entry(0.3), entry(0.6)]
+    assert min(plain, key=_rank) is plain[1]
+    assert _rank(plain[1]) == (0, 0.4)
