@@ -198,7 +198,7 @@ def _side_conditions(p: Any, cand: Any, grid: Any, s: Any, status: np.ndarray) -
         refuted.append(r)
     bad, wrong = np.concatenate(failed), np.concatenate(refuted)
     idx = grid.multi_index(wrong)
-    faces = {}
+    faces = {}  # a cell on an edge of D counts on each face it touches
     for i, dim in enumerate(p.dims):
         faces[f"{dim}_lo"] = int((idx[i] == 0).sum())
         faces[f"{dim}_hi"] = int((idx[i] == grid.shape[i] - 1).sum())

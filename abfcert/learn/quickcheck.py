@@ -171,7 +171,8 @@ class QuickChecker:
             return np.unique(np.concatenate(parts)) if parts else np.empty(0, np.int64)
 
         def parts(boxes: Boxes, whole: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            los, his = [self.grid.boxes(whole)[0]], [self.grid.boxes(whole)[1]]
+            w_lo, w_hi = self.grid.boxes(whole)
+            los, his = [w_lo], [w_hi]
             for a, b in boxes:
                 c = np.setdiff1d(self.grid.cells_meeting(list(a), list(b)), whole)
                 lo, hi = self.grid.boxes(c)
