@@ -157,8 +157,6 @@ class QuickChecker:
         self._pos: tuple[np.ndarray, np.ndarray] = empty
         self._neg_part: tuple[np.ndarray, np.ndarray] = empty
         self._pos_part: tuple[np.ndarray, np.ndarray] = empty
-        # worst_signs: the last call's wrong-signed cells (must be unsafe, must be safe)
-        self.sign_wrong: tuple[int, int] | None = None
 
     def set_cells(self, unsafe: Boxes, initial: Boxes) -> None:
         """Register the cells whose sign of B is prescribed: the unsafe boxes and the cells
@@ -186,13 +184,15 @@ class QuickChecker:
         self._neg_part = parts(unsafe, faces)
         self._pos_part = parts(initial, np.empty(0, np.int64))
 
-    def sign_failures(self, problem: Any, barrier: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    def sign_failures(
+        self, problem: Any, barrier: dict[str, Any]
+    ) -> tuple[np.ndarray, np.ndarray, tuple[int, int] | None]:
         """Centres of prescribed-sign cells whose interval bound of B (no refinement) does not
-        prove the sign: (must be unsafe, must be safe). With ``worst_signs = n``: instead, in
-        the part of each failing cell where the check prescribes the sign, the point of its
-        centre and eight seeded random ones where float B is most wrong, the ``n`` most wrong
-        first; and :attr:`sign_wrong` counts, per side, the cells where float B has the wrong
-        sign at one of them (the check proves such a failure at a point, and rejects the
+        prove the sign: (must be unsafe, must be safe, None). With ``worst_signs = n``:
+        instead, in the part of each failing cell where the check prescribes the sign, the
+        point of its centre and eight seeded random ones where float B is most wrong, the
+        ``n`` most wrong first; and the third item counts, per side, the cells where float B
+        has the wrong sign at one of them (the check proves such a failure at a point, and rejects the
         candidate whatever its ε). In 4-D and up most failing cells fail by the bound's
         looseness only, and a random pick of them rarely meets the cells where B really has
         the wrong sign."""
@@ -222,8 +222,7 @@ class QuickChecker:
                 wrong.append(n_wrong)
             else:
                 out.append(x[k])
-        self.sign_wrong = (wrong[0], wrong[1]) if self.worst_signs else None
-        return out[0], out[1]
+        return out[0], out[1], (wrong[0], wrong[1]) if self.worst_signs else None
 
     def _most_wrong(
         self, problem: Any, lo: np.ndarray, hi: np.ndarray, sign: float
@@ -263,7 +262,7 @@ class QuickChecker:
                 settings=build_settings(depth=0, near_boundary_only=True, workers=self.workers),
             )
         p = cert.predicate
-        neg, pos = self.sign_failures(cert.result.problem, barrier)
+        neg, pos, sign_wrong = self.sign_failures(cert.result.problem, barrier)
         unc, certified, eps = p.counts.uncertified, p.counts.certified, p.epsilon.cells
         per_class = {c.dim: c.epsilon for c in p.epsilon.per_class}
         worst, points = p.epsilon.verdict_value, uncertified_points(cert.result)
@@ -295,7 +294,7 @@ class QuickChecker:
             must_be_unsafe=neg,
             must_be_safe=pos,
             mode=mode,
-            sign_wrong=self.sign_wrong,
+            sign_wrong=sign_wrong,
         )
 
     def _refined_sample(self, result: Any) -> tuple[float, float, np.ndarray]:
