@@ -109,6 +109,9 @@ class BarrierConfig:
     # the side conditions' counterexamples: the prescribed-sign cells where float B is most
     # wrong, this many, worst first (quickcheck.QuickChecker.sign_failures); 0: a random pick
     worst_signs: int = 0
+    # safe anchors on the initial box's surface (its faces of every dimension and its 2^n
+    # vertices), where B ≥ 0 is hardest to hold and uniform anchors in 5-D almost never fall
+    initial_surface: int = 0
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -121,8 +124,9 @@ class BarrierConfig:
         if self.refine_sample == 0:
             for k in ("refine_sample", "refine_leaves"):
                 d.pop(k)
-        if self.worst_signs == 0:  # every earlier record stays as it was
-            d.pop("worst_signs")
+        for k in ("worst_signs", "initial_surface"):  # every earlier record stays as it was
+            if getattr(self, k) == 0:
+                d.pop(k)
         return d
 
     def partial_fields_used(self) -> bool:
@@ -176,6 +180,22 @@ def _face_points(rng: np.random.Generator, instance: Instance, n: int) -> np.nda
     side = rng.integers(0, 2, size=n)
     x[np.arange(n), axis] = np.where(side == 1, instance.hi[axis], instance.lo[axis])
     return x
+
+
+def initial_surface_points(instance: Instance, n: int, seed: int) -> np.ndarray:
+    """The 2^n vertices of the initial box, then ``n`` points on its surface: uniform in the
+    box, each coordinate moved to one of its ends with probability ½ (at least one is), so
+    every face dimension is drawn. Their own generator: the other data stay as without them."""
+    lo, hi = np.array(instance.initial_lo), np.array(instance.initial_hi)
+    d = lo.size
+    bits = (np.arange(1 << d)[:, None] >> np.arange(d)[None, :]) & 1
+    vertices = np.where(bits == 1, hi, lo)
+    rng = np.random.default_rng((seed, 0x1B5))
+    x = rng.uniform(lo, hi, size=(n, d))
+    snap = rng.random((n, d)) < 0.5
+    snap[np.arange(n), rng.integers(0, d, size=n)] = True
+    end = np.where(rng.random((n, d)) < 0.5, hi, lo)
+    return np.concatenate([vertices, np.where(snap, end, x)])
 
 
 def _unsafe_box_points(rng: np.random.Generator, instance: Instance, n: int) -> np.ndarray:
@@ -246,6 +266,10 @@ def prepare_data(
     )
     faces = _face_points(rng, instance, cfg.anchors)
     boxes = _unsafe_box_points(rng, instance, cfg.anchors)
+    if cfg.initial_surface:
+        init = np.concatenate(
+            [init, initial_surface_points(instance, cfg.initial_surface, cfg.seed)]
+        )
     safe = np.concatenate([xs, init])
     ts = TrainingSet(
         instance.observe(safe),
@@ -273,7 +297,7 @@ def prepare_data(
         "n_safe_rollout_states": int(xs.shape[0]),
         "n_unsafe_knn": int(xu.shape[0]),
         "knn_rounds": knn_rounds,
-        "anchors_initial": cfg.anchors,
+        "anchors_initial": int(init.shape[0]),
         "anchors_faces": cfg.anchors,
         "anchors_unsafe_boxes": cfg.anchors,
         "holdout_states": int(holdout.shape[0]),

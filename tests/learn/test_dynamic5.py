@@ -86,3 +86,32 @@ def test_rounds_with_a_wrong_signed_side_condition_rank_last() -> None:
     plain = [entry(0.4), entry(0.3), entry(0.6)]
     assert min(plain, key=_rank) is plain[1]
     assert _rank(plain[1]) == (0, 0.4)
+
+
+def test_initial_surface_anchors_lie_on_the_initial_box_and_leave_the_other_data_alone() -> None:
+    from abfcert.learn.adversarial import initial_surface_points, prepare_data
+
+    lo, hi = np.array(DYNAMIC5.initial_lo), np.array(DYNAMIC5.initial_hi)
+    x = initial_surface_points(DYNAMIC5, 500, seed=3)
+    assert x.shape == (32 + 500, 5)
+    vertices = {tuple(v) for v in x[:32]}
+    assert len(vertices) == 32 and all(c in (a, b) for v in vertices for c, a, b in zip(v, lo, hi))
+    assert ((x >= lo) & (x <= hi)).all()
+    at_end = (x == lo) | (x == hi)
+    assert at_end.any(axis=1).all()  # on the surface, not inside
+    assert (at_end[32:].sum(axis=1) == 1).any() and (at_end[32:].sum(axis=1) >= 3).any()
+    assert np.array_equal(x, initial_surface_points(DYNAMIC5, 500, seed=3))
+    assert not np.array_equal(x, initial_surface_points(DYNAMIC5, 500, seed=4))
+
+    pre = presets.toy(seed=1, system="dynamic5")
+    block = dynamic_linear_controller()
+    base = prepare_data(pre.barrier, pre.instance, block, np.random.default_rng(0))
+    cfg = replace(pre.barrier, initial_surface=100)
+    more = prepare_data(cfg, pre.instance, block, np.random.default_rng(0))
+    n = base[0].safe.shape[0]
+    assert more[0].safe.shape[0] == n + 132
+    assert np.array_equal(more[0].safe[:n], base[0].safe)  # the same draws, then the anchors
+    assert np.array_equal(more[0].safe[n:], initial_surface_points(pre.instance, 100, seed=1))
+    assert np.array_equal(more[0].unsafe, base[0].unsafe) and np.array_equal(more[1], base[1])
+    assert more[2]["anchors_initial"] == pre.barrier.anchors + 132
+    assert "initial_surface" in cfg.to_json() and "initial_surface" not in pre.barrier.to_json()
