@@ -386,11 +386,13 @@ DYNAMIC5 = replace(
     dims=DYNAMIC.states,
     # v_y and r widened from the issue's [−2, 2] and [−1, 1] (same cell widths): the safe
     # rollouts reach |v_y| = 1.57, |r| = 0.79, and a round-0 barrier's {B ≥ 0} met the v_y and
-    # r faces on 1.3–1.9 % of their area (enclosure); widened, 0–0.16 %
-    # (benchmarks/results/dynamic5.json)
-    domain_lo=(-3.0, -1.0, 6.0, -3.0, -1.5),
-    domain_hi=(3.0, 1.0, 14.0, 3.0, 1.5),
-    grid=(24, 16, 8, 12, 12),
+    # r faces on 1.3–1.9 % of their area (enclosure); widened to ±3 and ±1.5, 0–0.16 %
+    # (benchmarks/results/dynamic5.json). v_y then to ±4: after 30 rounds {B ≥ 0} still met the
+    # v_y = ±3 faces (B ≥ 0 proved on 149 cells there); at ±4 enclosure is proved
+    # (certificates/dynamic-5d/README.md)
+    domain_lo=(-3.0, -1.0, 6.0, -4.0, -1.5),
+    domain_hi=(3.0, 1.0, 14.0, 4.0, 1.5),
+    grid=(24, 16, 8, 16, 12),
     bounds_lo=None,
     bounds_hi=None,
 )

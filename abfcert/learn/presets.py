@@ -1,6 +1,6 @@
 """Configurations per system: ``full`` is the issue's instance at the paper's sizes (kinematic:
 N_s = N_u = 10,000, 742,500 cells; dynamic: N_s = N_u = 20,000, 22,500 cells; dynamic5:
-N_s = N_u = 20,000, 24 × 16 × 8 × 12 × 12 = 442,368 cells over all five states); ``toy`` is the
+N_s = N_u = 20,000, 24 × 16 × 8 × 16 × 12 = 589,824 cells over all five states); ``toy`` is the
 same pipeline at sizes that run in seconds (tests, smoke runs)."""
 
 from __future__ import annotations
@@ -292,29 +292,52 @@ def ppo_guidance(
     return Guidance(toy(seed, workers).barrier, PPO_GUIDE_GRID, Path(run_dir))
 
 
+# the 5-D row's safe starts: the dynamic row's, with v_x over [8, 12] rather than [9, 11]
+DYNAMIC5_SAFE_INIT = ((-1.0, -0.2, 8.0, -0.2, -0.1), (1.0, 0.2, 12.0, 0.2, 0.1))
+
+
 def _dynamic5_full(seed: int, workers: int) -> Preset:
     """Issue 13: the dynamic row's policy and sets, the barrier over all five states. Every
     state is observed, so the loop is the kinematic row's (interval quick checks, no hidden
     box, no synthesis). Safe states: at most 8 per bin of a 24^5 grid over the 5-D domain
     (measured on the shipped policy: 25,777 thinned states, so N_s = 20,000 is reached; 16^5
     bins with 4 per bin kept only 5,773); more face anchors, since in 5-D most of ∂D is far
-    from the data and B < 0 there is the enclosure rule."""
+    from the data and B < 0 there is the enclosure rule.
+
+    The rounds (measured on the dynamic row's policy: certificates/dynamic-5d/README.md): the
+    Lie term on the exact flow near {B = 0} (the band), safe starts over v_x ∈ [8, 12], and
+    counterexamples drawn where the check prescribes the sign (``worst_signs``), 30 rounds
+    ranked on those wrong signs first. With v_y widened to ±4 (instance.py), the check's proven
+    side-condition failures fell from 1,685 / 0 / 7 cells (∂D / unsafe / initial, the first
+    shipped candidate) to 0 / 0 / 5, and its proven violations from 2,216 to 285."""
     dyn = _dynamic_full(seed, workers)
     return Preset(
         DYNAMIC5,
         dyn.policy,
         BarrierConfig(
             seed=seed,
-            safe=replace(dyn.barrier.safe, bins=24, per_bin=8),
+            safe=replace(
+                dyn.barrier.safe,
+                bins=24,
+                per_bin=8,
+                init_low=DYNAMIC5_SAFE_INIT[0],
+                init_high=DYNAMIC5_SAFE_INIT[1],
+            ),
             n_unsafe=20_000,
             anchors=6000,
             workers=workers,
             speed_check=False,
-            max_rounds=12,
-            patience=4,
+            max_rounds=30,
+            patience=30,
             trajectories=20,
             refine_sample=400,
             refine_leaves=512,
+            lie_band=200_000,
+            lie_band_width=0.1,
+            lie_band_weight=5.0,
+            lie_band_margin=2.0,
+            worst_signs=4000,
+            max_counterexamples=4000,
         ),
     )
 

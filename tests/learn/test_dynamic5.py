@@ -29,8 +29,9 @@ def test_the_instance_is_the_dynamic_row_over_every_state() -> None:
     assert (DYNAMIC5.kappa, DYNAMIC5.policy_inputs) == (DYNAMIC.kappa, DYNAMIC.policy_inputs)
     assert (DYNAMIC5.initial_lo, DYNAMIC5.initial_hi) == (DYNAMIC.initial_lo, DYNAMIC.initial_hi)
     # the issue's domain, with v_y and r widened (the enclosure needs it; instance.py)
-    assert DYNAMIC5.domain_lo == (-3.0, -1.0, 6.0, -3.0, -1.5)
-    assert DYNAMIC5.domain_hi == (3.0, 1.0, 14.0, 3.0, 1.5)
+    assert DYNAMIC5.domain_lo == (-3.0, -1.0, 6.0, -4.0, -1.5)
+    assert DYNAMIC5.domain_hi == (3.0, 1.0, 14.0, 4.0, 1.5)
+    assert DYNAMIC5.grid == (24, 16, 8, 16, 12)  # the issue's cell widths
     # nothing hidden: the environment terminates outside the barrier's own domain
     assert (DYNAMIC5.state_lo == DYNAMIC5.lo).all() and (DYNAMIC5.state_hi == DYNAMIC5.hi).all()
     sets = DYNAMIC5.sets_block()
@@ -41,9 +42,10 @@ def test_the_instance_is_the_dynamic_row_over_every_state() -> None:
 
 def test_the_env_terminates_when_v_y_leaves_the_domain() -> None:
     env = make_env(DYNAMIC5)
-    env.reset(seed=0, options={"state": [0.0, 0.0, 10.0, -2.99, 1.4], "kappa": 0.0})
-    _, _, terminated, _, info = env.step(np.array([0.0, 0.5]))  # −v_x r drives v_y out
-    assert info["state"][3] < -3.0 and terminated
+    env.reset(seed=0, options={"state": [0.0, 0.0, 10.0, -3.99, 1.4], "kappa": 0.0})
+    # unsteered, −v_x r outweighs the tyres' restoring force and drives v_y out
+    _, _, terminated, _, info = env.step(np.array([0.0, 0.0]))
+    assert info["state"][3] < -4.0 and terminated
     env.reset(seed=0, options={"state": [0.0, 0.0, 10.0, 0.0, 0.0], "kappa": 0.0})
     assert not env.step(np.array([0.0, 0.0]))[2]
 
@@ -94,10 +96,9 @@ def test_initial_surface_anchors_lie_on_the_initial_box_and_leave_the_other_data
     lo, hi = np.array(DYNAMIC5.initial_lo), np.array(DYNAMIC5.initial_hi)
     x = initial_surface_points(DYNAMIC5, 500, seed=3)
     assert x.shape == (32 + 500, 5)
-    vertices = {tuple(v) for v in x[:32]}
-    assert len(vertices) == 32 and all(c in (a, b) for v in vertices for c, a, b in zip(v, lo, hi))
-    assert ((x >= lo) & (x <= hi)).all()
     at_end = (x == lo) | (x == hi)
+    assert len({tuple(v) for v in x[:32]}) == 32 and at_end[:32].all()  # the 32 vertices
+    assert ((x >= lo) & (x <= hi)).all()
     assert at_end.any(axis=1).all()  # on the surface, not inside
     assert (at_end[32:].sum(axis=1) == 1).any() and (at_end[32:].sum(axis=1) >= 3).any()
     assert np.array_equal(x, initial_surface_points(DYNAMIC5, 500, seed=3))
