@@ -96,7 +96,9 @@ def _reuse(cert: Path, data: bytes) -> Any:
     return SimpleNamespace(predicate=report.predicate, result=None)
 
 
-def _full_state(p: Any, final: Any, peak_rss_mb: float | None, workers: int) -> dict[str, Any]:
+def _full_state(
+    p: Any, final: Any, peak_rss_mb: float | None, workers: int, seconds: float
+) -> dict[str, Any]:
     """Issue 13's extra keys: how the check scaled (base grid, leaves, boundary cells, time,
     memory)."""
     import resource
@@ -112,7 +114,7 @@ def _full_state(p: Any, final: Any, peak_rss_mb: float | None, workers: int) -> 
         "leaves_examined": p.grid.leaves_examined,
         "boundary_cells": p.counts.boundary,
         "peak_rss_mb": None if rss is None else round(rss, 1),
-        "check_seconds": p.timings.wall_seconds,
+        "check_seconds": seconds,
         "split": p.settings.split,
     }
 
@@ -212,6 +214,13 @@ def main() -> None:
         type=float,
         default=None,
         help="with --certificate: the measured peak memory of the check that wrote it",
+    )
+    ap.add_argument(
+        "--check-seconds",
+        type=float,
+        default=None,
+        help="with --certificate made under SOURCE_DATE_EPOCH (which leaves the timings out of "
+        "it): the measured wall time of the check that wrote it",
     )
     ap.add_argument("--run-dir", type=Path, default=None, help="[runs/table1-<system>]")
     ap.add_argument("--seed", type=int, default=0)
@@ -346,7 +355,10 @@ def main() -> None:
             stages["final_check"] = round(time.perf_counter() - t, 1)
         else:
             final = _reuse(args.certificate, data)
-            stages["final_check"] = final.predicate.timings.wall_seconds
+            recorded = final.predicate.timings.wall_seconds
+            if args.check_seconds is not None and recorded:
+                ap.error(f"--check-seconds: {args.certificate} records its own ({recorded} s)")
+            stages["final_check"] = recorded or args.check_seconds
             res["certificate"] = _rel(args.certificate)
             from abfcert.learn.consistency import Leaks
 
@@ -383,12 +395,15 @@ def main() -> None:
             "safe_set_volume_share": sep.volume_share_estimate,
             "safe_set_volume_share_bounds": [sep.volume_share_lower, sep.volume_share_upper],
             "leaking_regions": p.regions_total,
-            "final_check_wall_seconds": p.timings.wall_seconds,
+            "final_check_wall_seconds": p.timings.wall_seconds or args.check_seconds,
             "final_check_stages": p.timings.stages,
         }
     )
+    if args.check_seconds is not None:
+        res["final_check_wall_seconds_source"] = "measured outside the check (--check-seconds)"
     if not pre.instance.hidden and system != "kinematic":
-        res |= _full_state(p, final, args.peak_rss_mb, args.workers)
+        wall = p.timings.wall_seconds or args.check_seconds
+        res |= _full_state(p, final, args.peak_rss_mb, args.workers, wall)
     sampled_results: list[Any] = []
     if not args.skip_sampled:
         t = time.perf_counter()
