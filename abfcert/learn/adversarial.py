@@ -109,7 +109,7 @@ class BarrierConfig:
     # the side conditions' counterexamples: the prescribed-sign cells where float B is most
     # wrong, this many, worst first (quickcheck.QuickChecker.sign_failures); 0: a random pick
     worst_signs: int = 0
-    # safe anchors on the initial box's surface (its faces of every dimension and its 2^n
+    # safe anchors on the initial box's surface (its faces of every dimension and its 2^d
     # vertices), where B ≥ 0 is hardest to hold and uniform anchors in 5-D almost never fall
     initial_surface: int = 0
 
@@ -183,7 +183,7 @@ def _face_points(rng: np.random.Generator, instance: Instance, n: int) -> np.nda
 
 
 def initial_surface_points(instance: Instance, n: int, seed: int) -> np.ndarray:
-    """The 2^n vertices of the initial box, then ``n`` points on its surface: uniform in the
+    """The 2^d vertices of the initial box, then ``n`` points on its surface: uniform in the
     box, each coordinate moved to one of its ends with probability ½ (at least one is), so
     every face dimension is drawn. Their own generator: the other data stay as without them."""
     lo, hi = np.array(instance.initial_lo), np.array(instance.initial_hi)
