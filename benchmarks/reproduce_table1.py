@@ -254,6 +254,8 @@ def main() -> None:
         return
     if args.certificate is not None and args.candidate is None:
         ap.error("--certificate needs --candidate")
+    if args.check_seconds is not None and args.certificate is None:
+        ap.error("--check-seconds needs --certificate")
     system = SYSTEMS.get(args.system, args.system)
     policy_row = "kinematic" if system == "kinematic" else "dynamic"  # dynamic-5d: the same policy
     args.policy = args.policy or ROOT / "certificates" / policy_row / "policy.json"
@@ -358,7 +360,7 @@ def main() -> None:
             recorded = final.predicate.timings.wall_seconds
             if args.check_seconds is not None and recorded:
                 ap.error(f"--check-seconds: {args.certificate} records its own ({recorded} s)")
-            stages["final_check"] = recorded or args.check_seconds
+            stages["final_check"] = recorded if args.check_seconds is None else args.check_seconds
             res["certificate"] = _rel(args.certificate)
             from abfcert.learn.consistency import Leaks
 
@@ -366,6 +368,8 @@ def main() -> None:
         res["candidate"] = _rel(args.candidate)
         n_s, n_u = pre.barrier.safe.n_safe, pre.barrier.n_unsafe
     p = final.predicate
+    # the certificate's own timings, or (made under SOURCE_DATE_EPOCH) the measured ones
+    wall = p.timings.wall_seconds if args.check_seconds is None else args.check_seconds
     eps = p.epsilon.cells
     sep = p.separation
     res.update(
@@ -395,14 +399,13 @@ def main() -> None:
             "safe_set_volume_share": sep.volume_share_estimate,
             "safe_set_volume_share_bounds": [sep.volume_share_lower, sep.volume_share_upper],
             "leaking_regions": p.regions_total,
-            "final_check_wall_seconds": p.timings.wall_seconds or args.check_seconds,
+            "final_check_wall_seconds": wall,
             "final_check_stages": p.timings.stages,
         }
     )
     if args.check_seconds is not None:
         res["final_check_wall_seconds_source"] = "measured outside the check (--check-seconds)"
     if not pre.instance.hidden and system != "kinematic":
-        wall = p.timings.wall_seconds or args.check_seconds
         res |= _full_state(p, final, args.peak_rss_mb, args.workers, wall)
     sampled_results: list[Any] = []
     if not args.skip_sampled:
