@@ -188,8 +188,7 @@ def initial_surface_points(instance: Instance, n: int, seed: int) -> np.ndarray:
     every face dimension is drawn. Their own generator: the other data stay as without them."""
     lo, hi = np.array(instance.initial_lo), np.array(instance.initial_hi)
     d = lo.size
-    bits = (np.arange(1 << d)[:, None] >> np.arange(d)[None, :]) & 1
-    vertices = np.where(bits == 1, hi, lo)
+    vertices = hidden_vertices((instance.initial_lo, instance.initial_hi))
     rng = np.random.default_rng((seed, 0x1B5))
     x = rng.uniform(lo, hi, size=(n, d))
     snap = rng.random((n, d)) < 0.5
