@@ -44,6 +44,7 @@ def build_settings(
     max_leaves_total: int | None = None,
     split: str = "all",
     lie_bound: str = "interval",
+    split_disturbances: bool = False,
 ) -> Settings:
     return Settings(
         mode=mode or "interval",  # type: ignore[arg-type]
@@ -61,6 +62,7 @@ def build_settings(
         max_leaves_total=DEFAULT_MAX_LEAVES_TOTAL if max_leaves_total is None else max_leaves_total,
         split=split,  # type: ignore[arg-type]
         lie_bound=lie_bound,  # type: ignore[arg-type]
+        split_disturbances=split_disturbances,
     )
 
 

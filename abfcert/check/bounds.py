@@ -25,15 +25,32 @@ from abfcert.interval.core import Interval
 from abfcert.interval.rounding import F64
 
 
-def variable_boxes(p: Problem, lo: F64, hi: F64) -> tuple[F64, F64]:
-    """The variable-table box for each leaf: the leaf on the domain dims, defaults elsewhere."""
+def variable_boxes(
+    p: Problem, lo: F64, hi: F64, w: tuple[F64, F64] | None = None
+) -> tuple[F64, F64]:
+    """The variable-table box for each leaf: the leaf on the domain dims, defaults elsewhere;
+    ``w`` (per leaf, over ``p.disturbance_columns``) replaces the disturbances' boxes by
+    sub-boxes of them (a leaf of a refinement that splits W too)."""
     n = lo.shape[0]
     v_lo = np.broadcast_to(p.var_lo, (n, p.var_lo.size)).copy()
     v_hi = np.broadcast_to(p.var_hi, (n, p.var_hi.size)).copy()
     cols = list(p.dim_columns)
     v_lo[:, cols] = lo
     v_hi[:, cols] = hi
+    if w is not None:
+        wc = list(p.disturbance_columns)
+        v_lo[:, wc] = w[0]
+        v_hi[:, wc] = w[1]
     return v_lo, v_hi
+
+
+def disturbance_boxes(p: Problem, n: int) -> tuple[F64, F64]:
+    """The whole disturbance box W for each of ``n`` leaves, shape (n, q)."""
+    wc = list(p.disturbance_columns)
+    return (
+        np.broadcast_to(p.var_lo[wc], (n, len(wc))).copy(),
+        np.broadcast_to(p.var_hi[wc], (n, len(wc))).copy(),
+    )
 
 
 def control_bounds(
@@ -175,9 +192,11 @@ def held_enclosure(
     return out_lo, out_hi, e32
 
 
-def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64, *start: F64) -> tuple[F64, ...]:
+def _leaf_bounds_rows(
+    p: Problem, tight: bool, lo: F64, hi: F64, w_lo: F64, w_hi: F64, *start: F64
+) -> tuple[F64, ...]:
     b_lo, b_hi, g_lo, g_hi = p.barrier.value_and_gradient_bounds(lo, hi, tight=tight)
-    v_lo, v_hi = variable_boxes(p, lo, hi)
+    v_lo, v_hi = variable_boxes(p, lo, hi, (w_lo, w_hi))
     held: tuple[F64, ...] = ()
     if p.hold_dt is not None:  # the held control was computed up to dt earlier
         s = (start[0], start[1]) if start else None
@@ -196,7 +215,9 @@ def _leaf_bounds_rows(p: Problem, tight: bool, lo: F64, hi: F64, *start: F64) ->
     return b_lo, b_hi, g_lo, g_hi, lie_lo, lie_hi, *held
 
 
-def _tighten_lie(p: Problem, lo: F64, hi: F64, lb: LeafBounds, enough: float | None) -> None:
+def _tighten_lie(
+    p: Problem, lo: F64, hi: F64, w: tuple[F64, F64], lb: LeafBounds, enough: float | None
+) -> None:
     """Intersect the Lie bounds with the affine form's (both enclose L_f B), on the leaves where
     that can change whether the lower bound exceeds ``enough``: not already above it, and an
     upper bound above it (None: on every leaf). The form runs on fixed row batches of those
@@ -207,7 +228,7 @@ def _tighten_lie(p: Problem, lo: F64, hi: F64, lb: LeafBounds, enough: float | N
     rows = np.nonzero(open_)[0]
     if rows.size == 0:
         return
-    v_lo, v_hi = variable_boxes(p, lo[rows], hi[rows])
+    v_lo, v_hi = variable_boxes(p, lo[rows], hi[rows], (w[0][rows], w[1][rows]))
 
     def form(a: F64, b: F64) -> tuple[F64, F64]:
         out = lie_form.lie_bounds(p, a, b)
@@ -228,24 +249,27 @@ def leaf_bounds(
     start: tuple[F64, F64, F64] | None = None,
     lie: str = "interval",
     enough: float | None = None,
+    disturbances: tuple[F64, F64] | None = None,
 ) -> LeafBounds:
     """Barrier, gradient and Lie-derivative bounds over each leaf (rows of lo/hi); in the
     sample-and-hold loop also each leaf's hold-period enclosure, contracted from ``start``
     (the enclosures of boxes containing the leaves, and their float32 error bounds: (n, 0) for
     an exact controller) when given, else from D. ``lie = "affine"`` intersects the Lie bound
     with its affine-arithmetic form (:mod:`abfcert.check.lie_form`) where that applies, on the
-    leaves whose interval lower bound is not above ``enough`` (None: on all)."""
+    leaves whose interval lower bound is not above ``enough`` (None: on all). ``disturbances``
+    (per leaf, over ``p.disturbance_columns``) bounds over sub-boxes of W instead of W."""
     if lo.shape[0] == 0:
         e = np.empty(0)
         g = np.empty((0, lo.shape[1]))
         held = np.empty((0, len(p.states)))
         e32 = np.empty((0, 0))
         return LeafBounds(e, e, g, g, e, e, *((held, held, e32) if p.hold_dt is not None else ()))
-    arrays = [lo, hi, *(start or ())]
+    w = disturbances if disturbances is not None else disturbance_boxes(p, lo.shape[0])
+    arrays = [lo, hi, *w, *(start or ())]
     out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, a, b, *s), arrays)
     lb = LeafBounds(*out)
     if lie == "affine" and lie_form.supported(p):
-        _tighten_lie(p, lo, hi, lb, enough)
+        _tighten_lie(p, lo, hi, w, lb, enough)
     return lb
 
 

@@ -125,6 +125,7 @@ def settings_record(s: Settings) -> cm.SettingsRecord:
         tight=s.tight,
         split=s.split,
         lie_bound=s.lie_bound,
+        split_disturbances=s.split_disturbances,
         near_boundary_only=s.near_boundary_only,
         rounding=ROUNDING,
         batch_rows=BATCH_ROWS,

@@ -50,6 +50,7 @@ def recorded_settings(
         tight=st.tight,
         split=st.split,
         lie_bound=st.lie_bound,
+        split_disturbances=st.split_disturbances,
         near_boundary_only=st.near_boundary_only,
         search=False,
         stop_at=tuple((w.cell, w.level) for w in witnesses),

@@ -14,6 +14,11 @@ undecided, and stops for a cell only when its next split would exceed its leaf b
 leaves are kept whole, pending), when its bounds have overflowed for FUTILE_LEVELS levels, or
 at the settings' maximum depth. Every step depends on the
 cell alone, never on the other cells refined with it.
+
+With ``split_disturbances`` (continuous loop) a leaf is a box of state × W, and W's axes are
+split with the domain's (``all``: 2^(d+q) children; ``cyclic``: W's axes come after the
+domain's in the turn). A leaf's condition is then proved over its piece of W; the pieces tile
+W, so a cell is certified for every disturbance exactly when none of its leaves is pending.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from abfcert.check.bounds import LeafBounds, leaf_bounds, value_bounds
+from abfcert.check.bounds import LeafBounds, disturbance_boxes, leaf_bounds, value_bounds
 from abfcert.check.condition import certifies, lie_enough
 from abfcert.check.geometry import level_set_area
 from abfcert.check.grid import split, split_along, split_mask
@@ -34,12 +39,15 @@ from abfcert.interval.rounding import F64
 
 @dataclass(frozen=True)
 class Leaves:
-    """Pending leaves: the cell (row) each belongs to, its box, Lie lower bound and gradient,
-    and (sample-and-hold) its hold-period enclosure, (n, 0) otherwise."""
+    """Pending leaves: the cell (row) each belongs to, its box, its sub-box of the disturbances
+    W (the whole of W unless the refinement splits W), Lie lower bound and gradient, and
+    (sample-and-hold) its hold-period enclosure, (n, 0) otherwise."""
 
     owner: np.ndarray
     lo: F64
     hi: F64
+    w_lo: F64
+    w_hi: F64
     lie: F64
     g_lo: F64
     g_hi: F64
@@ -56,6 +64,8 @@ class Leaves:
             self.owner[rows],
             self.lo[rows],
             self.hi[rows],
+            self.w_lo[rows],
+            self.w_hi[rows],
             self.lie[rows],
             self.g_lo[rows],
             self.g_hi[rows],
@@ -65,12 +75,12 @@ class Leaves:
         )
 
     @staticmethod
-    def of(owner: np.ndarray, lo: F64, hi: F64, lb: LeafBounds) -> Leaves:
+    def of(owner: np.ndarray, lo: F64, hi: F64, w: tuple[F64, F64], lb: LeafBounds) -> Leaves:
         none = np.empty((owner.size, 0))
         e_lo = none if lb.e_lo is None else lb.e_lo
         e_hi = none if lb.e_hi is None else lb.e_hi
         e32 = none if lb.e32 is None else lb.e32
-        return Leaves(owner, lo, hi, lb.lie_lo, lb.g_lo, lb.g_hi, e_lo, e_hi, e32)
+        return Leaves(owner, lo, hi, w[0], w[1], lb.lie_lo, lb.g_lo, lb.g_hi, e_lo, e_hi, e32)
 
     @property
     def held(self) -> tuple[F64, F64, F64] | None:
@@ -187,42 +197,99 @@ def _move(active: Leaves, frozen: Leaves, stop: np.ndarray) -> tuple[Leaves, Lea
     return active.take(np.nonzero(~hit)[0]), Leaves.concat(frozen, active.take(np.nonzero(hit)[0]))
 
 
-def _next_level(p: Problem, s: Settings, c: _Cells, active: Leaves, level: int) -> Leaves:
+def split_columns(p: Problem, s: Settings) -> np.ndarray:
+    """The disturbance columns (indices into ``p.disturbance_columns``) the refinement
+    splits: those of positive width, when ``s.split_disturbances`` and the loop is continuous;
+    none otherwise.
+
+    Why only the continuous loop: there a leaf's condition is ``L_f B(x, w) > τ`` for the
+    state and the disturbance at one instant, so proving it over every piece of W proves it
+    over W. In the sample-and-hold loop the held control read the disturbance at the last
+    sample and the hold period's enclosure integrates f over the disturbance of the whole
+    period; neither is the current disturbance, so neither may be narrowed to its piece."""
+    if not s.split_disturbances or p.hold_dt is not None:
+        return np.empty(0, dtype=np.int64)
+    wc = list(p.disturbance_columns)
+    return np.nonzero(p.var_hi[wc] > p.var_lo[wc])[0]
+
+
+def disturbance_share(p: Problem, w_lo: F64, w_hi: F64, cols: np.ndarray) -> F64:
+    """Per leaf, the share of W its disturbance sub-box covers (the product over the split
+    columns of the width ratios; 1 when W is not split). A cell's level-set area weighs its
+    leaves' areas by it: the leaves tile state × W, so over every state point the shares of
+    the leaves containing it sum to 1, and the area is counted once."""
+    if cols.size == 0:
+        return np.ones(w_lo.shape[0])
+    wc = np.asarray(p.disturbance_columns)[cols]
+    width = p.var_hi[wc] - p.var_lo[wc]
+    return np.asarray(np.prod((w_hi[:, cols] - w_lo[:, cols]) / width, axis=1))
+
+
+def split_leaves(
+    s: Settings, lo: F64, hi: F64, w_lo: F64, w_hi: F64, cols: np.ndarray, level: int
+) -> tuple[F64, F64, F64, F64]:
+    """The children of each leaf over the split axes: the domain dimensions, then the split
+    disturbance columns (all at once, or one axis a level in turn for ``cyclic``)."""
+    d = lo.shape[1]
+    box_lo = np.concatenate([lo, w_lo[:, cols]], axis=1)
+    box_hi = np.concatenate([hi, w_hi[:, cols]], axis=1)
+    if s.split == "cyclic":
+        c_lo, c_hi = split_along(box_lo, box_hi, (level - 1) % box_lo.shape[1])
+    else:
+        c_lo, c_hi, _ = split(box_lo, box_hi)
+    k = c_lo.shape[0] // max(1, lo.shape[0])
+    cw_lo, cw_hi = np.repeat(w_lo, k, axis=0), np.repeat(w_hi, k, axis=0)
+    cw_lo[:, cols], cw_hi[:, cols] = c_lo[:, d:], c_hi[:, d:]
+    return c_lo[:, :d], c_hi[:, :d], cw_lo, cw_hi
+
+
+def _next_level(
+    p: Problem, s: Settings, c: _Cells, active: Leaves, level: int, cols: np.ndarray
+) -> Leaves:
     """Split every active leaf, drop the children B does not cross, bound the others, record
     the certified ones; returns the uncertified children."""
     n = c.leaves.size
     dom_w = p.domain_hi - p.domain_lo
     d = active.lo.shape[1]
-    k = _children(s, d)
-    if s.split == "cyclic":
-        ch_lo, ch_hi = split_along(active.lo, active.hi, (level - 1) % d)
-    else:
-        ch_lo, ch_hi, _ = split(active.lo, active.hi)
+    k = _children(s, d + cols.size)
+    ch_lo, ch_hi, cw_lo, cw_hi = split_leaves(
+        s, active.lo, active.hi, active.w_lo, active.w_hi, cols, level
+    )
     parent = np.repeat(active.owner, k)
     # a child inherits its parent's hold-period enclosure (as it contains the child's)
     keep = np.repeat(np.arange(active.size), k)
-    real = split_mask(ch_lo, ch_hi)
+    real = split_mask(ch_lo, ch_hi) & split_mask(cw_lo[:, cols], cw_hi[:, cols])
     c.lie_worst[np.unique(active.owner)] = np.inf  # refined: worst over the new leaves
     ch_lo, ch_hi, parent, keep = ch_lo[real], ch_hi[real], parent[real], keep[real]
-    vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
-    crossing = ~((vb_hi < 0) | (vb_lo > 0))  # NaN bounds prove nothing: kept
+    cw_lo, cw_hi = cw_lo[real], cw_hi[real]
+    if s.split == "cyclic" and (level - 1) % (d + cols.size) >= d:
+        crossing = np.ones(ch_lo.shape[0], dtype=bool)  # halved along W: the parent's box
+    else:
+        vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
+        crossing = ~((vb_hi < 0) | (vb_lo > 0))  # NaN bounds prove nothing: kept
     ch_lo, ch_hi, parent = ch_lo[crossing], ch_hi[crossing], parent[crossing]
-    keep = keep[crossing]
+    cw_lo, cw_hi, keep = cw_lo[crossing], cw_hi[crossing], keep[crossing]
     c.leaves += np.bincount(parent, minlength=n)
     c.depth[np.unique(parent)] = level
     held = active.held
     start = None if held is None else (held[0][keep], held[1][keep], held[2][keep])
     clb = leaf_bounds(
-        p, ch_lo, ch_hi, tight=s.tight, start=start, lie=s.lie_bound, enough=lie_enough(p, s)
+        p,
+        ch_lo,
+        ch_hi,
+        tight=s.tight,
+        start=start,
+        lie=s.lie_bound,
+        enough=lie_enough(p, s),
+        disturbances=(cw_lo, cw_hi),
     )
     good = certifies(p, clb, s.tau)
+    area = level_set_area(clb.g_lo[good], clb.g_hi[good], ch_lo[good], ch_hi[good], dom_w)
     np.add.at(
-        c.area_total,
-        parent[good],
-        level_set_area(clb.g_lo[good], clb.g_hi[good], ch_lo[good], ch_hi[good], dom_w),
+        c.area_total, parent[good], area * disturbance_share(p, cw_lo[good], cw_hi[good], cols)
     )
     np.minimum.at(c.lie_worst, parent, clb.lie_lo)
-    return Leaves.of(parent, ch_lo, ch_hi, clb).take(np.nonzero(~good)[0])
+    return Leaves.of(parent, ch_lo, ch_hi, (cw_lo, cw_hi), clb).take(np.nonzero(~good)[0])
 
 
 def _children(s: Settings, d: int) -> int:
@@ -257,10 +324,13 @@ def refine(
     c = _Cells.start(lb, ok0)
     c.area_total[ok0] = level_set_area(lb.g_lo[ok0], lb.g_hi[ok0], lo[ok0], hi[ok0], dom_w)
     rows = np.nonzero(~ok0)[0]
-    active = Leaves.of(rows, lo[rows], hi[rows], _rows_of(lb, rows))
+    active = Leaves.of(
+        rows, lo[rows], hi[rows], disturbance_boxes(p, rows.size), _rows_of(lb, rows)
+    )
     frozen = active.take(np.empty(0, dtype=np.int64))
-    k = _children(s, lo.shape[1])
-    per = _round(s, lo.shape[1])
+    cols = split_columns(p, s)
+    k = _children(s, lo.shape[1] + cols.size)
+    per = _round(s, lo.shape[1] + cols.size)
     levels = 0 if s.near_boundary_only else s.depth * per
     for level in range(1, levels + 1):
         done_levels = level - 1
@@ -274,7 +344,7 @@ def refine(
         active, frozen = _move(active, frozen, over)
         if active.size == 0:
             break
-        active = _next_level(p, s, c, active, level)
+        active = _next_level(p, s, c, active, level, cols)
         if level % per:
             continue  # a cyclic round is judged whole: one halving gains along one dimension
         worst = np.full(n, np.inf)
@@ -289,8 +359,11 @@ def refine(
     area_leak = np.zeros(n)
     if pend.size:
         a = level_set_area(pend.g_lo, pend.g_hi, pend.lo, pend.hi, dom_w)
-        np.add.at(c.area_total, pend.owner, a)
+        np.add.at(c.area_total, pend.owner, a * disturbance_share(p, pend.w_lo, pend.w_hi, cols))
+        # the leak is the area where the condition fails for *some* disturbance: each pending
+        # leaf counts its whole area (an upper estimate when W is split), at most the cell's
         np.add.at(area_leak, pend.owner, a)
+        area_leak = np.minimum(area_leak, c.area_total)
     return Refinement(c.leaves, c.depth, c.exhausted, c.lie_worst, c.area_total, area_leak, pend)
 
 

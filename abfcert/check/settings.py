@@ -49,6 +49,7 @@ class Settings:
     tight: bool = True  # a test-only switch: False uses plain IBP everywhere
     split: Literal["all", "cyclic"] = "all"  # refinement: 2^d children a level, or 2 (see refine)
     lie_bound: Literal["interval", "affine"] = "interval"  # affine: ∩ the form of check.lie_form
+    split_disturbances: bool = False  # refinement splits W too (see refine.split_columns)
     chunk_size: int = 0  # cells per chunk; 0: automatic, aligned to the classification blocks
     workers: int = field(default_factory=default_workers)
     near_boundary_only: bool = False  # the learner's quick loop: no refinement, no extras

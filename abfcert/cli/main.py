@@ -208,6 +208,12 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     "affine-arithmetic form over the leaf (tighter on small leaves; about twice the check time)",
 )
 @click.option(
+    "--split-disturbances",
+    is_flag=True,
+    help="the refinement splits the disturbances' box too, as one more axis (for a policy that "
+    "reads a disturbance, whose relaxation over W never shrinks with the leaf)",
+)
+@click.option(
     "--workers",
     type=click.IntRange(1, 256),
     default=None,
@@ -284,6 +290,7 @@ def check(
     max_leaves: int | None,
     split: str,
     lie_bound: str,
+    split_disturbances: bool,
     workers: int | None,
     scheduler: str | None,
     dask_local: int | None,
@@ -324,6 +331,7 @@ def check(
         max_leaves_total=max_leaves,
         split=split,
         lie_bound=lie_bound,
+        split_disturbances=split_disturbances,
         workers=workers,
         epsilon_max=epsilon_max,
         require=require,

@@ -42,6 +42,7 @@ def _header(pred: cm.Predicate, console: Console) -> None:
         for label, value, default in (
             ("split", st.split, "all"),
             ("Lie bound", st.lie_bound, "interval"),
+            ("disturbances split", "yes" if st.split_disturbances else "no", "no"),
         )
         if value != default
     )

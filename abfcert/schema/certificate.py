@@ -63,6 +63,11 @@ class SettingsRecord(Strict):
         description="the Lie-derivative bound: the interval dot product (interval), or that "
         "intersected with its affine-arithmetic form over the leaf (affine)",
     )
+    split_disturbances: bool = Field(
+        default=False,
+        description="the refinement splits the disturbances' box W as it splits the leaves "
+        "(every leaf's condition then holds over its piece of W; the pieces cover W)",
+    )
     near_boundary_only: bool
     rounding: str
     batch_rows: int

@@ -33,8 +33,8 @@ def test_dropped_hidden_dimension_is_caught(monkeypatch: pytest.MonkeyPatch) -> 
     assert ka.hidden_controller_ok()
     real = bounds.variable_boxes
 
-    def midpoint_hidden(p, lo, hi):  # type: ignore[no-untyped-def]
-        v_lo, v_hi = real(p, lo, hi)
+    def midpoint_hidden(p, lo, hi, w=None):  # type: ignore[no-untyped-def]
+        v_lo, v_hi = real(p, lo, hi, w)
         for c in p.hidden_columns:
             m = 0.5 * (p.var_lo[c] + p.var_hi[c])
             v_lo[:, c] = m

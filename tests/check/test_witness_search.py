@@ -11,7 +11,7 @@ from scipy.optimize import brentq
 from test_thin_margins import level_rho, lie, thin_candidate
 
 import abfcert.check.cells as cells
-from abfcert.check.bounds import leaf_bounds
+from abfcert.check.bounds import disturbance_boxes, leaf_bounds
 from abfcert.check.problem import Problem, compile_candidate
 from abfcert.check.refine import Leaves
 from abfcert.check.settings import Settings
@@ -39,6 +39,7 @@ def _leaves(
         np.zeros(len(boxes), dtype=np.int64),
         lo,
         hi,
+        *disturbance_boxes(p, len(boxes)),
         np.array(lie_lo),
         lb.g_lo,
         lb.g_hi,
