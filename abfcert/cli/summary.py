@@ -52,9 +52,11 @@ def _header(pred: cm.Predicate, console: Console) -> None:
     )
     ref = pred.refinement
     if ref is not None:
+        # a cyclic level halves one axis; the depth limit counts halvings of every axis
+        limit = f"max {ref.max_depth}" if st.split == "all" else f"max {ref.max_depth} per axis"
         console.print(
             f"adaptive refinement: {ref.open_cells:,} open cells, {ref.leaves_examined:,} leaves, "
-            f"deepest level {len(ref.depth_needed) - 1} (max {ref.max_depth}), leaf budget "
+            f"deepest level {len(ref.depth_needed) - 1} ({limit}), leaf budget "
             f"{ref.leaf_budget_per_cell:,}/cell, exhausted on {ref.budget_exhausted:,} cells"
         )
 
