@@ -116,6 +116,8 @@ def _full_state(
         "peak_rss_mb": None if rss is None else round(rss, 1),
         "check_seconds": seconds,
         "split": p.settings.split,
+        "split_disturbances": p.settings.split_disturbances,
+        "lie_bound": p.settings.lie_bound,
     }
 
 
