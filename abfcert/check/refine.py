@@ -225,6 +225,11 @@ def disturbance_share(p: Problem, w_lo: F64, w_hi: F64, cols: np.ndarray) -> F64
     return np.asarray(np.prod((w_hi[:, cols] - w_lo[:, cols]) / width, axis=1))
 
 
+def cyclic_axis(level: int, n_axes: int) -> int:
+    """The axis a ``cyclic`` level halves: the axes in turn, from level 1."""
+    return (level - 1) % n_axes
+
+
 def split_leaves(
     s: Settings, lo: F64, hi: F64, w_lo: F64, w_hi: F64, cols: np.ndarray, level: int
 ) -> tuple[F64, F64, F64, F64]:
@@ -234,7 +239,7 @@ def split_leaves(
     box_lo = np.concatenate([lo, w_lo[:, cols]], axis=1)
     box_hi = np.concatenate([hi, w_hi[:, cols]], axis=1)
     if s.split == "cyclic":
-        c_lo, c_hi = split_along(box_lo, box_hi, (level - 1) % box_lo.shape[1])
+        c_lo, c_hi = split_along(box_lo, box_hi, cyclic_axis(level, box_lo.shape[1]))
     else:
         c_lo, c_hi, _ = split(box_lo, box_hi)
     k = c_lo.shape[0] // max(1, lo.shape[0])
@@ -262,7 +267,7 @@ def _next_level(
     c.lie_worst[np.unique(active.owner)] = np.inf  # refined: worst over the new leaves
     ch_lo, ch_hi, parent, keep = ch_lo[real], ch_hi[real], parent[real], keep[real]
     cw_lo, cw_hi = cw_lo[real], cw_hi[real]
-    if s.split == "cyclic" and (level - 1) % (d + cols.size) >= d:
+    if s.split == "cyclic" and cyclic_axis(level, d + cols.size) >= d:
         crossing = np.ones(ch_lo.shape[0], dtype=bool)  # halved along W: the parent's box
     else:
         vb_lo, vb_hi = value_bounds(p, ch_lo, ch_hi, tight=s.tight)
