@@ -24,6 +24,7 @@ import numpy as np
 
 from abfcert.check.problem import AnalyticPolicy, InputNormaliser, MLPPolicy, Problem
 from abfcert.interval import affine_form as af
+from abfcert.interval import chord
 from abfcert.interval import elementary as iv
 from abfcert.interval.activations import tanh_d1
 from abfcert.interval.affine import dot_lower, dot_upper
@@ -32,6 +33,11 @@ from abfcert.interval.crown import CrownModel, output_linear_bounds
 from abfcert.interval.form_program import evaluate_forms
 from abfcert.interval.mlp import Network
 from abfcert.interval.rounding import F64, down, up
+
+SHAPES = {"tanh": chord.TANH}
+"""Activations whose convexity is known, for their chord-slope forms."""
+DERIVATIVE_SHAPES = {"tanh": chord.TANH_D1}
+"""The same for the activations' derivatives (∇B's σ′)."""
 
 
 def supported(p: Problem) -> bool:
@@ -62,7 +68,7 @@ def _gradient(p: Problem, x_dims: af.Form) -> af.Form:
     act = layer.activation
     assert act.d2 is not None and bar.net.grad_layer is not None
     z = af.linear(_normalised(x_dims, bar.normaliser), layer.affine, layer.linear)
-    s = af.apply(z, act.d1, act.d2)
+    s = af.apply(z, act.d1, act.d2, DERIVATIVE_SHAPES.get(act.name))
     g_n = af.linear(s, bar.net.grad_layer, bar.net.grad_layer)
     sc = bar.normaliser.scale
     inv = div(Interval.exact(1, sc.shape), Interval(sc, sc))
@@ -80,7 +86,7 @@ def _network(net: Network, x: af.Form) -> af.Form:
         elif act.name == "abs":
             x = af.constant(iv.abs_(af.range_of(z)), z.n_symbols)
         else:
-            x = af.apply(z, act.value, act.d1)
+            x = af.apply(z, act.value, act.d1, SHAPES.get(act.name))
     return x
 
 
@@ -126,7 +132,7 @@ def _policy_controls(p: Problem, v: af.Form, v_lo: F64, v_hi: F64) -> tuple[af.F
     inside = False
     if pol.squash == "tanh":
         assert pol.low is not None and pol.high is not None
-        t = af.apply(y, iv.tanh, tanh_d1)
+        t = af.apply(y, iv.tanh, tanh_d1, chord.TANH)
         half = Interval.of(0.5 * (pol.high - pol.low))
         half = Interval(np.nextafter(half.lo, -np.inf), np.nextafter(half.hi, np.inf))
         one = Interval.exact(1, pol.low.shape)

@@ -16,7 +16,9 @@ intervals and adds the distances to the remainder:
 ``ĉ + Σ â_k ε_k ⊆ c + Σ a_k ε_k + (ĉ − c) + Σ_k |â_k − a_k| · [−1, 1]``.
 Nonlinear functions use the mean-value theorem about the centre ``t₀``:
 ``φ(x) ∈ φ(t₀) + φ′(t₀)(x − t₀) + (φ′(R) − φ′(t₀))(R − t₀)``, R the form's range; where that
-is wider than the interval ``φ(R)``, the form becomes the constant ``φ(R)``. ReLU uses the
+is wider than the interval ``φ(R)``, the form becomes the constant ``φ(R)``. For a function
+whose convexity is known (tanh, atan, tanh′) the chord-slope form of :mod:`.chord` is built
+too, and the one with the narrower remainder kept. ReLU uses the
 chord relaxation ``λx + [0, μ]`` (DeepZ). A form with a non-finite part means "unknown".
 """
 
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from abfcert.interval.affine import AffineLayer, affine_bounds
+from abfcert.interval.chord import Curvature, chord_error, chord_slope
 from abfcert.interval.core import Interval, add, mul, square, sub
 from abfcert.interval.rounding import F64, INF, gamma, up
 
@@ -171,15 +174,26 @@ def where(mask: np.ndarray, x: Form, y: Form) -> Form:
     )
 
 
-def apply(x: Form, value: Fn, d1: Fn) -> Form:
-    """``φ(x)`` for a C¹ function given by interval enclosures of φ and φ′ (mean-value form)."""
+def apply(x: Form, value: Fn, d1: Fn, shape: Curvature | None = None) -> Form:
+    """``φ(x)`` for a C¹ function given by interval enclosures of φ and φ′ (mean-value form).
+    With φ's ``shape`` (where it is convex or concave) also its chord-slope form
+    ``k x + [e]`` (:mod:`abfcert.interval.chord`), and per element the form of the two with
+    the narrower remainder."""
     r = range_of(x)
     t0 = _point(x.c)
     v0, d0 = value(t0), d1(t0)
     slope = sub(d1(r), d0)
     e = add(mul(d0, x.e), mul(slope, sub(r, t0)))
     a = mul(Interval(d0.lo[..., None], d0.hi[..., None]), _point(x.a))
-    return _narrower(collapse(v0, a, e), value(r))
+    out = collapse(v0, a, e)
+    if shape is not None:
+        k = chord_slope(shape, r.lo, r.hi)
+        y = scale(x, _point(k))
+        err = chord_error(value, d1, shape, r.lo, r.hi, k)
+        ch = collapse(_point(y.c), _point(y.a), add(y.e, err))
+        better = (ch.e.hi - ch.e.lo) < (out.e.hi - out.e.lo)  # NaN: False
+        out = where(better, ch, out) if better.any() else out
+    return _narrower(out, value(r))
 
 
 def relu(x: Form) -> Form:

@@ -3,7 +3,8 @@
 Each node becomes a form (see :mod:`abfcert.interval.affine_form`): sums, products and integer
 powers keep their linear parts; ``a/b`` is ``a · (1/b)``; the smooth unary functions use the
 mean-value form with their derivative's enclosure (sin′ = cos, cos′ = −sin, tan′ = 1 + tan²,
-atan′ = 1/(1 + t²), exp′ = exp, log′ = 1/t, sqrt′ = 1/(2 sqrt t), tanh′ = 1 − tanh²).
+atan′ = 1/(1 + t²), exp′ = exp, log′ = 1/t, sqrt′ = 1/(2 sqrt t), tanh′ = 1 − tanh²), and
+atan and tanh also the chord-slope form (:mod:`abfcert.interval.chord`), the narrower kept.
 The non-smooth or two-argument nodes (abs, min, max, atan2) fall back to the interval of their
 arguments' ranges, a constant form. Every result encloses the node's exact value wherever the
 program's side conditions hold; they are proved over the whole domain before any cell.
@@ -15,6 +16,7 @@ from collections.abc import Sequence
 from fractions import Fraction
 
 from abfcert.interval import affine_form as af
+from abfcert.interval import chord
 from abfcert.interval import elementary as iv
 from abfcert.interval.activations import tanh_d1
 from abfcert.interval.compiler import INTERVAL_UNARY, Program
@@ -55,6 +57,10 @@ DERIVATIVES = {
     "sqrt": _d_sqrt,
     "tanh": tanh_d1,
 }
+
+
+SHAPES = {"atan": chord.ATAN, "tanh": chord.TANH}
+"""The unary functions whose convexity is known: they also get the chord-slope form."""
 
 
 def _power(x: af.Form, n: int) -> af.Form:
@@ -101,7 +107,7 @@ def evaluate_forms(program: Program, inputs: Sequence[af.Form]) -> list[af.Form]
         elif op == "pow":
             vals.append(_power(a[0], int(value)))  # type: ignore[call-overload]
         elif op in DERIVATIVES:
-            vals.append(af.apply(a[0], INTERVAL_UNARY[op], DERIVATIVES[op]))
+            vals.append(af.apply(a[0], INTERVAL_UNARY[op], DERIVATIVES[op], SHAPES.get(op)))
         else:
             vals.append(af.constant(_fallback(op, [af.range_of(t) for t in a]), k))
     return [vals[i] for i in program.outputs]

@@ -21,8 +21,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from abfcert.interval import affine_form as af
+from abfcert.interval import chord
 from abfcert.interval import elementary as iv
-from abfcert.interval.activations import tanh_d1
+from abfcert.interval.activations import tanh_d1, tanh_d2
 from abfcert.interval.affine import AffineLayer
 from abfcert.interval.compiler import Program
 from abfcert.interval.core import Interval
@@ -143,6 +144,18 @@ CASES: dict[str, tuple[Callable[[af.Form], af.Form], Callable[[np.ndarray], tupl
     "tanh": (
         lambda x: af.apply(_linear(x).column(1), iv.tanh, tanh_d1),
         lambda p: _iv(r_tanh(_w_iv(p, 1))),
+    ),
+    "tanh, chord slope": (
+        lambda x: af.apply(_linear(x).column(1), iv.tanh, tanh_d1, chord.TANH),
+        lambda p: _iv(r_tanh(_w_iv(p, 1))),
+    ),
+    "tanh', chord slope": (
+        lambda x: af.apply(_linear(x).column(0), tanh_d1, tanh_d2, chord.TANH_D1),
+        lambda p: _iv(1 - r_tanh(_w_iv(p, 0)) ** 2),
+    ),
+    "atan, chord slope": (
+        lambda x: af.apply(_linear(x).column(0), iv.atan, DERIVATIVES["atan"], chord.ATAN),
+        lambda p: _iv(r_atan(_w_iv(p, 0))),
     ),
     "atan": (
         lambda x: af.apply(x.column(0), iv.atan, DERIVATIVES["atan"]),
