@@ -45,6 +45,7 @@ def build_settings(
     split: str = "all",
     lie_bound: str = "interval",
     split_disturbances: bool = False,
+    side_leaves_per_cell: int = 0,
 ) -> Settings:
     return Settings(
         mode=mode or "interval",  # type: ignore[arg-type]
@@ -63,6 +64,7 @@ def build_settings(
         split=split,  # type: ignore[arg-type]
         lie_bound=lie_bound,  # type: ignore[arg-type]
         split_disturbances=split_disturbances,
+        side_leaves_per_cell=side_leaves_per_cell,
     )
 
 

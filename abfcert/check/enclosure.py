@@ -46,7 +46,7 @@ def enclosure_failures(
         hi,
         negative,
         depth=s.depth,
-        max_leaves=s.max_leaves_per_cell,
+        max_leaves=s.side_budget,
         worst="max",
         refute=lambda a, b: nonnegative_at_centre(p, a, b),
     )

@@ -122,6 +122,7 @@ def settings_record(s: Settings) -> cm.SettingsRecord:
         max_leaves_per_cell=s.max_leaves_per_cell,
         witness_leaves=s.witness_leaves,
         max_leaves_total=s.max_leaves_total,
+        side_leaves_per_cell=s.side_leaves_per_cell,
         tight=s.tight,
         split=s.split,
         lie_bound=s.lie_bound,

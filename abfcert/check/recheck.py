@@ -47,6 +47,7 @@ def recorded_settings(
         max_leaves_per_cell=st.max_leaves_per_cell,
         witness_leaves=st.witness_leaves,
         max_leaves_total=st.max_leaves_total,
+        side_leaves_per_cell=st.side_leaves_per_cell,
         tight=st.tight,
         split=st.split,
         lie_bound=st.lie_bound,

@@ -79,7 +79,7 @@ def check_box(
         hi[todo],
         sign_holds,
         depth=s.depth,
-        max_leaves=s.max_leaves_per_cell,
+        max_leaves=s.side_budget,
         worst="max" if unsafe else "min",
         refute=wrong_sign,
     )

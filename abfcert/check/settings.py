@@ -46,6 +46,7 @@ class Settings:
     witness_leaves: int = DEFAULT_WITNESS_LEAVES  # leaves searched per uncertified cell
     max_leaves_per_cell: int = DEFAULT_MAX_LEAVES_PER_CELL
     max_leaves_total: int = DEFAULT_MAX_LEAVES_TOTAL  # 0: no global budget
+    side_leaves_per_cell: int = 0  # enclosure and separation's budget; 0: max_leaves_per_cell
     tight: bool = True  # a test-only switch: False uses plain IBP everywhere
     split: Literal["all", "cyclic"] = "all"  # refinement: 2^d children a level, or 2 (see refine)
     lie_bound: Literal["interval", "affine"] = "interval"  # affine: ∩ the form of check.lie_form
@@ -55,6 +56,12 @@ class Settings:
     near_boundary_only: bool = False  # the learner's quick loop: no refinement, no extras
     search: bool = True  # False in `verify --recheck`: recorded witnesses are re-proved instead
     stop_at: tuple[tuple[int, int], ...] = ()  # recheck: (cell, depth) where a witness stopped it
+
+    @property
+    def side_budget(self) -> int:
+        """The leaf budget of one cell in the side conditions (enclosure and separation): a
+        few cells there may need far more leaves than a boundary cell is given."""
+        return self.side_leaves_per_cell or self.max_leaves_per_cell
 
     def recorded(self) -> dict[str, object]:
         """The settings that define the result (execution details excluded)."""

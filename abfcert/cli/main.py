@@ -183,7 +183,15 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     "--max-leaves-per-cell",
     type=click.IntRange(1, 1 << 24),
     default=None,
-    help="leaf budget of one cell (refinement, enclosure, separation) [default: 4096]",
+    help="leaf budget of one cell (refinement; enclosure and separation too unless "
+    "--side-leaves-per-cell) [default: 4096]",
+)
+@click.option(
+    "--side-leaves-per-cell",
+    type=click.IntRange(1, 1 << 24),
+    default=None,
+    help="leaf budget of one cell in the enclosure and separation proofs (few cells, value "
+    "bounds only) [default: --max-leaves-per-cell]",
 )
 @click.option(
     "--max-leaves",
@@ -287,6 +295,7 @@ def check(
     key: str | None,
     depth: int | None,
     max_leaves_per_cell: int | None,
+    side_leaves_per_cell: int | None,
     max_leaves: int | None,
     split: str,
     lie_bound: str,
@@ -332,6 +341,7 @@ def check(
         split=split,
         lie_bound=lie_bound,
         split_disturbances=split_disturbances,
+        side_leaves_per_cell=side_leaves_per_cell or 0,
         workers=workers,
         epsilon_max=epsilon_max,
         require=require,

@@ -43,6 +43,7 @@ def _header(pred: cm.Predicate, console: Console) -> None:
             ("split", st.split, "all"),
             ("Lie bound", st.lie_bound, "interval"),
             ("disturbances split", "yes" if st.split_disturbances else "no", "no"),
+            ("side-condition leaf budget", f"{st.side_leaves_per_cell:,}/cell", "0/cell"),
         )
         if value != default
     )

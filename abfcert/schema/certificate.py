@@ -52,6 +52,11 @@ class SettingsRecord(Strict):
     max_leaves_per_cell: int
     witness_leaves: int = Field(default=1, description="leaves searched per uncertified cell")
     max_leaves_total: int = Field(default=0, description="leaf budget of the grid (0: none)")
+    side_leaves_per_cell: int = Field(
+        default=0,
+        description="leaf budget of one cell in the enclosure and separation proofs "
+        "(0: max_leaves_per_cell)",
+    )
     tight: bool
     split: Literal["all", "cyclic"] = Field(
         default="all",
