@@ -107,30 +107,29 @@ def chord_error(
 ) -> Interval:
     """An interval containing ``φ(t) − k t`` for every t ∈ [lo, hi] (elementwise); entire
     where the bounds are not finite."""
-    finite = np.isfinite(lo) & np.isfinite(hi)
-    lo, hi, k = np.where(finite, lo, 0.0), np.where(finite, hi, 0.0), np.where(finite, k, 0.0)
+    shape_out = lo.shape
+    finite = (np.isfinite(lo) & np.isfinite(hi) & np.isfinite(k)).ravel()
+    lo, hi, k = lo.ravel(), hi.ravel(), k.ravel()
     e_lo = np.full(lo.shape, np.inf)
     e_hi = np.full(lo.shape, -np.inf)
-    for left, right, convex in shape.pieces():
+    for left, right, convex in shape.pieces():  # each on the elements whose range meets it
         a, b = np.maximum(lo, left), np.minimum(hi, right)
-        on = a <= b
-        if not on.any():
-            continue
-        a, b = np.where(on, a, 0.0), np.where(on, b, 0.0)
-        p_lo, p_hi = _piece(value, d1, shape, k, a, b, convex)
-        e_lo = np.where(on, np.minimum(e_lo, p_lo), e_lo)
-        e_hi = np.where(on, np.maximum(e_hi, p_hi), e_hi)
+        on = np.nonzero(finite & (a <= b))[0]
+        if on.size:
+            p_lo, p_hi = _piece(value, d1, shape, k[on], a[on], b[on], convex)
+            e_lo[on] = np.minimum(e_lo[on], p_lo)
+            e_hi[on] = np.maximum(e_hi[on], p_hi)
     for left, right in shape.guards():
         a, b = np.maximum(lo, left), np.minimum(hi, right)
-        on = a <= b
-        if not on.any():
-            continue
-        box = Interval(np.where(on, a, 0.0), np.where(on, b, 0.0))
-        g = sub(value(box), mul(_pt(k), box))
-        e_lo = np.where(on, np.minimum(e_lo, g.lo), e_lo)
-        e_hi = np.where(on, np.maximum(e_hi, g.hi), e_hi)
+        on = np.nonzero(finite & (a <= b))[0]
+        if on.size:
+            box = Interval(a[on], b[on])
+            g = sub(value(box), mul(_pt(k[on]), box))
+            e_lo[on] = np.minimum(e_lo[on], g.lo)
+            e_hi[on] = np.maximum(e_hi[on], g.hi)
     bad = ~(finite & np.isfinite(e_lo) & np.isfinite(e_hi))
-    return Interval(np.where(bad, -np.inf, e_lo), np.where(bad, np.inf, e_hi))
+    e_lo, e_hi = np.where(bad, -np.inf, e_lo), np.where(bad, np.inf, e_hi)
+    return Interval(e_lo.reshape(shape_out), e_hi.reshape(shape_out))
 
 
 def chord_slope(shape: Curvature, lo: F64, hi: F64) -> F64:
