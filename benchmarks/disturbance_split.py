@@ -141,6 +141,33 @@ def _refined(p: Any, grid: Any, s: Any, pick: np.ndarray, zero: np.ndarray) -> d
     }
 
 
+def boundary_sample(
+    candidate: Path, n: int, s0: Any
+) -> tuple[Any, Any, np.ndarray, np.ndarray, np.ndarray]:
+    """The candidate's problem and grid, points of its zero level, a seeded sample of n of
+    its boundary cells (the draws of ``dynamic5.py --candidate``, so the sample is its) and
+    which of them hold a proven zero."""
+    from dynamic5 import _zero_level
+
+    from abfcert.check.classify import classify
+    from abfcert.check.grid import Grid
+    from abfcert.check.problem import compile_candidate
+    from abfcert.check.status import BOUNDARY
+    from abfcert.check.zeros import proven_zeros
+    from abfcert.schema import load_candidate
+
+    cand = load_candidate(candidate.read_bytes())
+    p = compile_candidate(cand)
+    grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
+    rng = np.random.default_rng(0)
+    x = _zero_level(p, rng)
+    status, _, _ = classify(p, grid, s0, np.arange(grid.n_cells, dtype=np.int64))
+    boundary = np.nonzero(status == BOUNDARY)[0]
+    pick = np.sort(rng.choice(boundary, size=min(n, boundary.size), replace=False))
+    zero, _ = proven_zeros(p, *grid.boxes(pick))
+    return p, grid, x, pick, zero
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--candidate", type=Path, default=CANDIDATE)
@@ -148,27 +175,11 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     a = ap.parse_args()
 
-    from dynamic5 import _zero_level
-
-    from abfcert.check.classify import classify
-    from abfcert.check.grid import Grid
-    from abfcert.check.problem import compile_candidate
     from abfcert.check.settings import Settings
-    from abfcert.check.status import BOUNDARY
-    from abfcert.check.zeros import proven_zeros
-    from abfcert.schema import load_candidate
 
     raw = json.loads(a.candidate.read_bytes())
-    cand = load_candidate(a.candidate.read_bytes())
-    p = compile_candidate(cand)
-    grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
     s0 = Settings(workers=1)
-    rng = np.random.default_rng(0)
-    x = _zero_level(p, rng)  # the draws of dynamic5.py --candidate, so the sample is its
-    status, _, _ = classify(p, grid, s0, np.arange(grid.n_cells, dtype=np.int64))
-    boundary = np.nonzero(status == BOUNDARY)[0]
-    pick = np.sort(rng.choice(boundary, size=min(a.sample, boundary.size), replace=False))
-    zero, _ = proven_zeros(p, *grid.boxes(pick))
+    p, grid, x, pick, zero = boundary_sample(a.candidate, a.sample, s0)
 
     out: dict[str, Any] = {
         "candidate": str(
