@@ -7,10 +7,10 @@ candidate: what they gain over the mean-value forms alone.
   for the policy's tanh squash and the dynamics' atan/tanh only, and on everywhere (also the
   barrier's σ′ in ∇B); the seconds of each bound, and the sampled range of L_f B (256 points
   a leaf) as the floor.
-* ``refined``: the seeded 600-cell sample of ``disturbance_split.py`` refined with the
-  default per-cell budget under ``--split cyclic --split-disturbances --lie-bound affine``,
-  chord forms off and on: ε over the sample as the certificate counts it, certified cells,
-  leaves, seconds.
+* ``refined``: the seeded 600-cell sample of ``disturbance_split.py`` refined under
+  ``--split cyclic --split-disturbances --lie-bound affine``, chord forms off and on at the
+  default per-cell budget, and on at the larger budgets of ``--budgets``: ε over the sample as
+  the certificate counts it, certified cells, proven violations, leaves, seconds.
 
 "Off" is the checker with ``affine_form.apply`` ignoring the shape it is given (a benchmark
 switch only; the checker always uses the forms). Prints tables and writes
@@ -112,6 +112,7 @@ def main() -> None:
     ap.add_argument("--candidate", type=Path, default=CANDIDATE)
     ap.add_argument("--sample", type=int, default=600)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--budgets", default="8192,16384", help="larger per-cell budgets, chord on")
     a = ap.parse_args()
 
     from disturbance_split import _refined, boundary_sample
@@ -137,16 +138,27 @@ def main() -> None:
             for m in MODES
         )
         print(f"{r['leaf_edge_cells']:>6}  {r['w']:<11}{r['sampled_width_median']:>8}{cells}")
-    s = replace(s0, split="cyclic", lie_bound="affine", split_disturbances=True)
     refined = []
-    print(f"\n{'chord forms':<22}{'ε':>8}{'certified':>11}{'leaves':>11}{'seconds':>9}")
-    for mode in ("off", "all"):
+    print(
+        f"\n{'chord forms':<12}{'budget':>8}{'ε':>8}{'certified':>11}{'violations':>11}"
+        f"{'leaves':>11}{'seconds':>9}"
+    )
+    runs = [("off", s0.max_leaves_per_cell), ("all", s0.max_leaves_per_cell)]
+    runs += [("all", int(b)) for b in a.budgets.split(",") if b]
+    for mode, budget in runs:
+        s = replace(
+            s0,
+            split="cyclic",
+            lie_bound="affine",
+            split_disturbances=True,
+            max_leaves_per_cell=budget,
+        )
         with chord_forms(mode):
-            r = {"chord_forms": mode, **_refined(p, grid, s, pick, zero)}
+            r = {"chord_forms": mode, "leaf_budget": budget, **_refined(p, grid, s, pick, zero)}
         refined.append(r)
         print(
-            f"{mode:<22}{100 * r['epsilon']:>7.1f}%{r['certified']:>11}{r['leaves']:>11,}"
-            f"{r['seconds']:>9}"
+            f"{mode:<12}{budget:>8}{100 * r['epsilon']:>7.1f}%{r['certified']:>11}"
+            f"{r['violation']:>11}{r['leaves']:>11,}{r['seconds']:>9}"
         )
     out["refined"] = refined
     out["load_after"] = os.getloadavg()[0]
