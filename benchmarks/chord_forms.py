@@ -64,20 +64,17 @@ def chord_forms(mode: str) -> Iterator[None]:
 
 
 def widths(p: Any, grid: Any, zero_points: np.ndarray) -> list[dict[str, Any]]:
+    from disturbance_split import zero_leaves
+
     from abfcert.check.lie_form import lie_bounds
     from abfcert.check.witness import lie_points
 
     k = p.disturbance_columns[0]
     w_lo, w_hi = float(p.var_lo[k]), float(p.var_hi[k])
-    cw = (np.asarray(p.domain_hi) - p.domain_lo) / np.asarray(grid.shape)
     x = zero_points[:300]
     rows = []
     for frac in LEAF_FRACTIONS:
-        lo = np.tile(p.var_lo, (x.shape[0], 1)).astype(float)
-        hi = np.tile(p.var_hi, (x.shape[0], 1)).astype(float)
-        for i, c in enumerate(p.dim_columns):
-            lo[:, c] = x[:, i] - frac * cw[i] / 2
-            hi[:, c] = x[:, i] + frac * cw[i] / 2
+        lo, hi = zero_leaves(p, grid, x, frac)
         for label, a, b in (("W", w_lo, w_hi), ("half of W", 0.5 * (w_lo + w_hi), w_hi)):
             lo[:, k], hi[:, k] = a, b
             rng = np.random.default_rng(1)

@@ -66,6 +66,18 @@ def _with_w(raw: dict[str, Any], lo: float, hi: float) -> Any:
     return compile_candidate(load_candidate(json.dumps(r).encode()))
 
 
+def zero_leaves(p: Any, grid: Any, x: np.ndarray, frac: float) -> tuple[np.ndarray, np.ndarray]:
+    """Variable boxes centred on the points x, ``frac`` of a base cell along each domain
+    dimension and the whole box of every other variable."""
+    cw = (np.asarray(p.domain_hi) - p.domain_lo) / np.asarray(grid.shape)
+    lo = np.tile(p.var_lo, (x.shape[0], 1)).astype(float)
+    hi = np.tile(p.var_hi, (x.shape[0], 1)).astype(float)
+    for i, c in enumerate(p.dim_columns):
+        lo[:, c] = x[:, i] - frac * cw[i] / 2
+        hi[:, c] = x[:, i] + frac * cw[i] / 2
+    return lo, hi
+
+
 def widths(p: Any, grid: Any, zero_points: np.ndarray, raw: dict[str, Any]) -> list[dict[str, Any]]:
     from abfcert.check.lie_form import _crown_form, _normalised, lie_bounds
     from abfcert.check.witness import lie_points
@@ -73,15 +85,10 @@ def widths(p: Any, grid: Any, zero_points: np.ndarray, raw: dict[str, Any]) -> l
 
     k = p.disturbance_columns[0]
     w_lo, w_hi = float(p.var_lo[k]), float(p.var_hi[k])
-    cw = (np.asarray(p.domain_hi) - p.domain_lo) / np.asarray(grid.shape)
     x = zero_points[:300]
     rows = []
     for frac in LEAF_FRACTIONS:
-        lo = np.tile(p.var_lo, (x.shape[0], 1)).astype(float)
-        hi = np.tile(p.var_hi, (x.shape[0], 1)).astype(float)
-        for i, c in enumerate(p.dim_columns):
-            lo[:, c] = x[:, i] - frac * cw[i] / 2
-            hi[:, c] = x[:, i] + frac * cw[i] / 2
+        lo, hi = zero_leaves(p, grid, x, frac)
         rng = np.random.default_rng(1)
         smin = np.full(x.shape[0], np.inf)
         for _ in range(64):
