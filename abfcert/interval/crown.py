@@ -218,34 +218,53 @@ def _backward(
         return _finite_lower(down(down(linear_lower(lam, lo, hi) + c) - err))
     if target == 2:
         return _folded_first_layer(model, a, c, bounds[0], lo, hi)
-    coef, const, err = _backward_terms(model, target, a, c, bounds, lo, hi)
+    return _minimised(_backward_terms(model, target, a, c, bounds, lo, hi), lo, hi)
+
+
+def _minimised(terms: tuple[F64, F64, F64], lo: F64, hi: F64) -> F64:
+    """The lower bound over each box of the linear bound ``coef·x + const − err``."""
+    coef, const, err = terms
     lin = linear_lower(np.moveaxis(coef, 2, 0), lo, hi)
     return _finite_lower(down(down(lin + const) - up(err)))
 
 
+def _targets(layer_index: int, model: CrownModel) -> tuple[F64, F64]:
+    """``A = [W; −W]`` and ``c = [b; −b]`` of a layer: the lower bounds of ±z."""
+    layer = model.net.layers[layer_index]
+    w, bias = layer.weight, layer.bias
+    return np.concatenate([w, -w]), np.concatenate([bias, -bias])
+
+
+def _layer_bounds(
+    model: CrownModel, bounds: list[_Bounds], t: int, low: F64 | None, lo: F64, hi: F64
+) -> _Bounds:
+    """Layer t's pre-activation bounds: IBP from the layer below, intersected with the CROWN
+    lower bounds ``low`` of ±z_t (t ≥ 2)."""
+    layer = model.net.layers[t - 1]
+    if t == 1:
+        h_lo, h_hi = lo, hi
+    else:
+        below = bounds[t - 2]
+        h = model.net.layers[t - 2].activation.value(Interval(below.z_lo, below.z_hi))
+        h_lo, h_hi = h.lo, h.hi
+    z_lo, z_hi = affine_bounds(layer.affine, h_lo, h_hi)  # IBP
+    if low is not None:
+        k = layer.weight.shape[0]
+        z_lo = np.maximum(z_lo, low[:, :k])
+        z_hi = np.minimum(z_hi, -low[:, k:])
+    return _Bounds(z_lo, z_hi)
+
+
 def _hidden_bounds(model: CrownModel, lo: F64, hi: F64, layers: int) -> list[_Bounds]:
     """Pre-activation bounds of the first ``layers`` layers over the boxes (CROWN ∩ IBP)."""
-    net = model.net
     bounds: list[_Bounds] = []
-    h_lo, h_hi = lo, hi
     for t in range(1, layers + 1):
-        layer = net.layers[t - 1]
-        z_lo, z_hi = affine_bounds(layer.affine, h_lo, h_hi)  # IBP
-        if t >= 2:
-            w, bias = layer.weight, layer.bias
-            a = np.concatenate([w, -w])
-            c = np.concatenate([bias, -bias])
-            low = (  # t == 2: the precomputed folded constants for ±z_2
-                _folded_first_layer(model, None, c, bounds[0], lo, hi)
-                if t == 2
-                else _backward(model, t, a, c, bounds, lo, hi)
-            )
-            k = w.shape[0]
-            z_lo = np.maximum(z_lo, low[:, :k])
-            z_hi = np.minimum(z_hi, -low[:, k:])
-        bounds.append(_Bounds(z_lo, z_hi))
-        h = layer.activation.value(Interval(z_lo, z_hi))
-        h_lo, h_hi = h.lo, h.hi
+        low = None
+        if t == 2:  # the precomputed folded constants for ±z_2
+            low = _folded_first_layer(model, None, _targets(1, model)[1], bounds[0], lo, hi)
+        elif t >= 3:
+            low = _backward(model, t, *_targets(t - 1, model), bounds, lo, hi)
+        bounds.append(_layer_bounds(model, bounds, t, low, lo, hi))
     return bounds
 
 
@@ -275,18 +294,21 @@ class LinearBounds:
 
 def output_linear_bounds(model: CrownModel, lo: F64, hi: F64) -> LinearBounds:
     """CROWN's linear bounds of the last pre-activation over each box (see :class:`LinearBounds`)."""
-    net = model.net
-    n_layers = len(net.layers)
-    bounds = _hidden_bounds(model, lo, hi, n_layers)
-    layer = net.layers[-1]
-    w, bias = layer.weight, layer.bias
-    k = w.shape[0]
-    a, c = np.concatenate([w, -w]), np.concatenate([bias, -bias])
+    n_layers = len(model.net.layers)
+    a, c = _targets(n_layers - 1, model)
+    k = a.shape[0] // 2
+    if n_layers >= 3:  # the last layer's CROWN pass gives its bounds and the linear bounds
+        bounds = _hidden_bounds(model, lo, hi, n_layers - 1)
+        coef, const, err = _backward_terms(model, n_layers, a, c, bounds, lo, hi)
+        low = _minimised((coef, const, err), lo, hi)
+        bounds.append(_layer_bounds(model, bounds, n_layers, low, lo, hi))
+    else:
+        bounds = _hidden_bounds(model, lo, hi, n_layers)
     if n_layers == 1:
         coef = np.broadcast_to(a, (lo.shape[0], *a.shape))
         const = np.broadcast_to(c, (lo.shape[0], a.shape[0]))
         err = np.broadcast_to(up(gamma(a.shape[1] + 2) * np.abs(c) + FLOOR), const.shape)
-    else:
+    elif n_layers == 2:  # the bounds came from the folded step; the coefficients from this
         coef, const, err = _backward_terms(model, n_layers, a, c, bounds, lo, hi)
     shifted = down(const - up(err))  # ≤ const − err
     return LinearBounds(
