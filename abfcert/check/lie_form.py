@@ -54,6 +54,11 @@ def supported(p: Problem) -> bool:
     return bool(ok_barrier and ok_policy and p.hold_dt is None)
 
 
+def _point(x: F64) -> Interval:
+    """The floats x as a point interval (one array as both bounds: the fast products)."""
+    return Interval(x, x)
+
+
 def _normalised(x: af.Form, norm: InputNormaliser) -> af.Form:
     cols = x.column(list(norm.columns))
     off = Interval(norm.offset[None, :], norm.offset[None, :])
@@ -107,9 +112,7 @@ def _crown_form(model: CrownModel, x: af.Form, lo: F64, hi: F64) -> af.Form:
     gap = Interval(np.where(np.isnan(g_lo), -np.inf, g_lo), np.where(np.isnan(g_hi), np.inf, g_hi))
     y = af.stack(
         [
-            af.total(
-                [af.scale(x.column(i), Interval(m[:, o, i], m[:, o, i])) for i in range(m.shape[2])]
-            )
+            af.total([af.scale(x.column(i), _point(m[:, o, i])) for i in range(m.shape[2])])
             for o in range(n_out)
         ]
     )

@@ -107,6 +107,19 @@ def _point(x: F64) -> Interval:
     return Interval(x, x)
 
 
+def _broadcast(k: Interval, shape: tuple[int, ...]) -> Interval:
+    """``k`` broadcast to ``shape``; a point stays a point (one array as both bounds), for
+    :func:`~abfcert.interval.core.mul`'s point case."""
+    lo = np.broadcast_to(k.lo, shape)
+    return Interval(lo, lo) if k.lo is k.hi else Interval(lo, np.broadcast_to(k.hi, shape))
+
+
+def _trailing(k: Interval) -> Interval:
+    """``k`` with a trailing axis (to scale coefficients), a point staying a point."""
+    lo = k.lo[..., None]
+    return Interval(lo, lo) if k.lo is k.hi else Interval(lo, k.hi[..., None])
+
+
 def plus(x: Form, y: Form) -> Form:
     return collapse(add(_point(x.c), _point(y.c)), add(_point(x.a), _point(y.a)), add(x.e, y.e))
 
@@ -122,18 +135,15 @@ def shift(x: Form, k: Interval) -> Form:
 
 def scale(x: Form, k: Interval) -> Form:
     """``k · x`` for an interval ``k`` broadcastable to the centre."""
-    kk = Interval(np.broadcast_to(k.lo, x.c.shape), np.broadcast_to(k.hi, x.c.shape))
-    ka = Interval(kk.lo[..., None], kk.hi[..., None])
+    kk = _broadcast(k, x.c.shape)
+    ka = _trailing(kk)
     return collapse(mul(kk, _point(x.c)), mul(ka, _point(x.a)), mul(kk, x.e))
 
 
 def times(x: Form, y: Form) -> Form:
     """``x · y``: ``c_x c_y + (c_x a_y + c_y a_x)·ε`` and the rest in the remainder."""
     cx, cy = _point(x.c), _point(y.c)
-    a = add(
-        mul(Interval(x.c[..., None], x.c[..., None]), _point(y.a)),
-        mul(Interval(y.c[..., None], y.c[..., None]), _point(x.a)),
-    )
+    a = add(mul(_trailing(cx), _point(y.a)), mul(_trailing(cy), _point(x.a)))
     sx, sy = _radius_sum(x.a), _radius_sum(y.a)
     rx = add(Interval(-sx, sx), x.e)
     ry = add(Interval(-sy, sy), y.e)
@@ -145,7 +155,7 @@ def squared(x: Form) -> Form:
     """``x²``, its remainder ``2 c e + (a·ε + e)²`` never negative in the square."""
     c = _point(x.c)
     two_c = mul(Interval.exact(2, x.c.shape), c)
-    a = mul(Interval(two_c.lo[..., None], two_c.hi[..., None]), _point(x.a))
+    a = mul(_trailing(two_c), _point(x.a))
     s = _radius_sum(x.a)
     e = add(mul(two_c, x.e), square(add(Interval(-s, s), x.e)))
     return collapse(square(c), a, e)
@@ -184,7 +194,7 @@ def apply(x: Form, value: Fn, d1: Fn, shape: Curvature | None = None) -> Form:
     v0, d0 = value(t0), d1(t0)
     slope = sub(d1(r), d0)
     e = add(mul(d0, x.e), mul(slope, sub(r, t0)))
-    a = mul(Interval(d0.lo[..., None], d0.hi[..., None]), _point(x.a))
+    a = mul(_trailing(d0), _point(x.a))
     out = collapse(v0, a, e)
     if shape is not None:
         k = chord_slope(shape, r.lo, r.hi)

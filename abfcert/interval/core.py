@@ -28,9 +28,8 @@ def _f64(x: ArrayLike) -> F64:
 def sanitize(lo: F64, hi: F64) -> tuple[F64, F64]:
     """Make bounds enclosures of real numbers: a NaN bound (from inf − inf, 0 × inf, or an
     outward step applied to an overflowed value) becomes the infinite bound on its side."""
-    lo = np.where(np.isnan(lo), -INF, lo)
-    hi = np.where(np.isnan(hi), INF, hi)
-    return lo, hi
+    # fmax/fmin return the other operand for a NaN one, and x itself for every other x
+    return np.fmax(lo, -INF), np.fmin(hi, INF)
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,6 +147,12 @@ def sub(a: Interval, b: Interval) -> Interval:
 
 
 def mul(a: Interval, b: Interval) -> Interval:
+    """``a × b``. A point operand (one array as both bounds, as ``Interval(x, x)`` builds it)
+    takes :func:`_mul_point`: the same floats with half the products."""
+    if b.lo is b.hi:
+        return _mul_point(a, b.lo)
+    if a.lo is a.hi:
+        return _mul_point(b, a.lo)
     p1 = a.lo * b.lo
     p2 = a.lo * b.hi
     p3 = a.hi * b.lo
@@ -155,6 +160,16 @@ def mul(a: Interval, b: Interval) -> Interval:
     # np.minimum/maximum propagate NaN (0 × inf), which sanitize turns into "unknown".
     lo = down(np.minimum(np.minimum(p1, p2), np.minimum(p3, p4)))
     hi = up(np.maximum(np.maximum(p1, p2), np.maximum(p3, p4)))
+    return Interval(*sanitize(lo, hi))
+
+
+def _mul_point(a: Interval, x: F64) -> Interval:
+    """``a × [x, x]``: of the four products two pairs are the same floats (IEEE products
+    commute bitwise), so the min and max of the four are those of ``a.lo·x`` and ``a.hi·x``."""
+    p_lo = a.lo * x
+    p_hi = a.hi * x
+    lo = down(np.minimum(p_lo, p_hi))
+    hi = up(np.maximum(p_lo, p_hi))
     return Interval(*sanitize(lo, hi))
 
 

@@ -57,12 +57,28 @@ def down(x: F64) -> F64:
     x alike), so the exact difference is ≤ pred(x), and round-to-nearest is monotone, so the
     computed difference is ≤ pred(x) too. Five times faster than ``np.nextafter``; at most one
     extra ulp of width. An infinite ``x`` gives NaN or ±inf, which callers sanitize."""
-    return x - (np.abs(x) * _STEP + _TINY)
+    step = _step(x)
+    if isinstance(step, np.ndarray):  # in place: the same floats, fewer temporaries
+        return np.subtract(x, step, out=step)
+    return x - step
 
 
 def up(x: F64) -> F64:
     """A float at or above the successor of ``x`` (see :func:`down`)."""
-    return x + (np.abs(x) * _STEP + _TINY)
+    step = _step(x)
+    if isinstance(step, np.ndarray):
+        return np.add(x, step, out=step)
+    return x + step
+
+
+def _step(x: F64) -> F64:
+    """``|x|·2⁻⁵² + 2⁻¹⁰⁷⁴``, a new array for an array x."""
+    s = np.abs(x)
+    if isinstance(s, np.ndarray) and s.dtype == np.float64:
+        s *= _STEP
+        s += _TINY
+        return s
+    return s * _STEP + _TINY
 
 
 def down_scalar(x: float) -> float:
