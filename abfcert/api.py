@@ -46,6 +46,7 @@ def build_settings(
     lie_bound: str = "interval",
     split_disturbances: bool = False,
     side_leaves_per_cell: int = 0,
+    monotone_controls: bool = False,
 ) -> Settings:
     return Settings(
         mode=mode or "interval",  # type: ignore[arg-type]
@@ -65,6 +66,7 @@ def build_settings(
         lie_bound=lie_bound,  # type: ignore[arg-type]
         split_disturbances=split_disturbances,
         side_leaves_per_cell=side_leaves_per_cell,
+        monotone_controls=monotone_controls,
     )
 
 

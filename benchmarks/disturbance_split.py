@@ -78,10 +78,21 @@ def zero_leaves(p: Any, grid: Any, x: np.ndarray, frac: float) -> tuple[np.ndarr
     return lo, hi
 
 
-def widths(p: Any, grid: Any, zero_points: np.ndarray, raw: dict[str, Any]) -> list[dict[str, Any]]:
-    from abfcert.check.lie_form import _crown_form, _normalised, lie_bounds
-    from abfcert.check.witness import lie_points
+def _policy_form(p: Any, lo: np.ndarray, hi: np.ndarray) -> Any:
+    """The policy network's CROWN form over the variable boxes (its gap is the relaxation's)."""
+    from abfcert.check.lie_form import _crown_form, _normalised
     from abfcert.interval import affine_form as af
+    from abfcert.interval.crown import output_linear_bounds
+
+    pol = p.policy
+    b_lo, b_hi = pol.normaliser.boxes(lo, hi)
+    x = _normalised(af.from_box(lo, hi), pol.normaliser)
+    return _crown_form(x, output_linear_bounds(pol.crown, b_lo, b_hi), b_lo, b_hi)
+
+
+def widths(p: Any, grid: Any, zero_points: np.ndarray, raw: dict[str, Any]) -> list[dict[str, Any]]:
+    from abfcert.check.lie_form import lie_bounds
+    from abfcert.check.witness import lie_points
 
     k = p.disturbance_columns[0]
     w_lo, w_hi = float(p.var_lo[k]), float(p.var_hi[k])
@@ -97,21 +108,12 @@ def widths(p: Any, grid: Any, zero_points: np.ndarray, raw: dict[str, Any]) -> l
         for label, a, b in (("W", w_lo, w_hi), ("half of W", 0.5 * (w_lo + w_hi), w_hi)):
             lo[:, k], hi[:, k] = a, b
             f_lo, f_hi = lie_bounds(p, lo, hi)
-            pol = p.policy
-            y = _crown_form(
-                pol.crown,
-                _normalised(af.from_box(lo, hi), pol.normaliser),
-                *pol.normaliser.boxes(lo, hi),
-            )
+            y = _policy_form(p, lo, hi)
             rows.append(_width_row(frac, label, f_lo, f_hi, y.e.hi - y.e.lo, smin))
         q = _with_w(raw, 0.0, 0.0)  # the diagnostic point κ = 0
         lo[:, k], hi[:, k] = 0.0, 0.0
         f_lo, f_hi = lie_bounds(q, lo, hi)
-        y = _crown_form(
-            q.policy.crown,
-            _normalised(af.from_box(lo, hi), q.policy.normaliser),
-            *q.policy.normaliser.boxes(lo, hi),
-        )
+        y = _policy_form(q, lo, hi)
         rows.append(_width_row(frac, "κ = 0 (diagnostic)", f_lo, f_hi, y.e.hi - y.e.lo, smin))
     return rows
 

@@ -216,7 +216,13 @@ def _leaf_bounds_rows(
 
 
 def _tighten_lie(
-    p: Problem, lo: F64, hi: F64, w: tuple[F64, F64], lb: LeafBounds, enough: float | None
+    p: Problem,
+    lo: F64,
+    hi: F64,
+    w: tuple[F64, F64],
+    lb: LeafBounds,
+    enough: float | None,
+    monotone: bool,
 ) -> None:
     """Intersect the Lie bounds with the affine form's (both enclose L_f B), on the leaves where
     that can change whether the lower bound exceeds ``enough``: not already above it, and an
@@ -230,12 +236,13 @@ def _tighten_lie(
         return
     v_lo, v_hi = variable_boxes(p, lo[rows], hi[rows], (w[0][rows], w[1][rows]))
 
-    def form(a: F64, b: F64) -> tuple[F64, F64]:
-        out = lie_form.lie_bounds(p, a, b)
+    def form(a: F64, b: F64, *grad: F64) -> tuple[F64, F64]:
+        out = lie_form.lie_bounds(p, a, b, grad=(grad[0], grad[1]) if grad else None, enough=enough)
         assert out is not None
         return out
 
-    f_lo, f_hi = map_fixed_batches(form, [v_lo, v_hi])
+    g = [lb.g_lo[rows], lb.g_hi[rows]] if monotone else []
+    f_lo, f_hi = map_fixed_batches(form, [v_lo, v_hi, *g])
     lb.lie_lo[rows] = np.fmax(lb.lie_lo[rows], f_lo)
     lb.lie_hi[rows] = np.fmin(lb.lie_hi[rows], f_hi)
 
@@ -250,6 +257,7 @@ def leaf_bounds(
     lie: str = "interval",
     enough: float | None = None,
     disturbances: tuple[F64, F64] | None = None,
+    monotone: bool = False,
 ) -> LeafBounds:
     """Barrier, gradient and Lie-derivative bounds over each leaf (rows of lo/hi); in the
     sample-and-hold loop also each leaf's hold-period enclosure, contracted from ``start``
@@ -257,7 +265,9 @@ def leaf_bounds(
     an exact controller) when given, else from D. ``lie = "affine"`` intersects the Lie bound
     with its affine-arithmetic form (:mod:`abfcert.check.lie_form`) where that applies, on the
     leaves whose interval lower bound is not above ``enough`` (None: on all). ``disturbances``
-    (per leaf, over ``p.disturbance_columns``) bounds over sub-boxes of W instead of W."""
+    (per leaf, over ``p.disturbance_columns``) bounds over sub-boxes of W instead of W.
+    ``monotone`` lets the affine form's lower bound use the monotonicity in the controls
+    (:func:`abfcert.check.lie_form.lie_bounds` with ∇B's bounds)."""
     if lo.shape[0] == 0:
         e = np.empty(0)
         g = np.empty((0, lo.shape[1]))
@@ -269,7 +279,7 @@ def leaf_bounds(
     out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, a, b, *s), arrays)
     lb = LeafBounds(*out)
     if lie == "affine" and lie_form.supported(p):
-        _tighten_lie(p, lo, hi, w, lb, enough)
+        _tighten_lie(p, lo, hi, w, lb, enough, monotone)
     return lb
 
 

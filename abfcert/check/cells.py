@@ -211,7 +211,15 @@ def refine_cells(
     own bound: refinement within ``max_leaves`` leaves each, interleaved with the search (a
     cell proved a violation stops refining)."""
     lo, hi = grid.boxes(cells)
-    lb = leaf_bounds(p, lo, hi, tight=s.tight, lie=s.lie_bound, enough=lie_enough(p, s))
+    lb = leaf_bounds(
+        p,
+        lo,
+        hi,
+        tight=s.tight,
+        lie=s.lie_bound,
+        enough=lie_enough(p, s),
+        monotone=s.monotone_controls,
+    )
     searcher = _Searcher(p, s, cells.size)
     decide: _Searcher | _Replay | None = None
     if p.candidate.loop.kind == "continuous" and not s.near_boundary_only:
@@ -256,7 +264,15 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
     lo, hi = grid.boxes(index[rows])
     n = rows.size
     zero, pair = proven_zeros(p, lo, hi)
-    lb = leaf_bounds(p, lo, hi, tight=s.tight, lie=s.lie_bound, enough=lie_enough(p, s))
+    lb = leaf_bounds(
+        p,
+        lo,
+        hi,
+        tight=s.tight,
+        lie=s.lie_bound,
+        enough=lie_enough(p, s),
+        monotone=s.monotone_controls,
+    )
     orient = orientation(lb.g_lo, lb.g_hi, grid.widths()) if n else np.zeros(0, dtype=np.int8)
     ok = certifies(p, lb, s.tau)
     status[rows] = np.where(ok, CERTIFIED, UNDECIDED)

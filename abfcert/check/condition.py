@@ -42,13 +42,13 @@ def interior_failures(
     lo, hi = grid.boxes(cells)
 
     def holds(a: F64, b: F64) -> tuple[np.ndarray, F64]:
-        lb = leaf_bounds(p, a, b, tight=s.tight, lie=s.lie_bound)
+        lb = leaf_bounds(p, a, b, tight=s.tight, lie=s.lie_bound, monotone=s.monotone_controls)
         return certifies(p, lb, s.tau), lb.lie_lo
 
     def fails_at_centre(a: F64, b: F64) -> np.ndarray:
         """``L_f B + γB < τ`` proved at a point for every disturbance (upper bounds)."""
         c = 0.5 * a + 0.5 * b
-        lb = leaf_bounds(p, c, c, tight=s.tight, lie=s.lie_bound)
+        lb = leaf_bounds(p, c, c, tight=s.tight, lie=s.lie_bound, monotone=s.monotone_controls)
         assert p.gamma is not None
         with np.errstate(invalid="ignore"):
             return np.asarray(lb.lie_hi + p.gamma * lb.b_hi < s.tau)

@@ -126,6 +126,7 @@ def settings_record(s: Settings) -> cm.SettingsRecord:
         tight=s.tight,
         split=s.split,
         lie_bound=s.lie_bound,
+        monotone_controls=s.monotone_controls,
         split_disturbances=s.split_disturbances,
         near_boundary_only=s.near_boundary_only,
         rounding=ROUNDING,

@@ -279,6 +279,7 @@ class Problem:
     domain_hi: F64
     hold_dt: float | None = None  # zero-order-hold loop: the control period
     gamma: float | None = None  # the γ form of the condition: L_f B + γ B > τ on {B ≥ 0}
+    control_derivatives: Program | None = None  # ∂f_i/∂u_j at output j·n_states + i
 
     @property
     def n_dims(self) -> int:
@@ -416,6 +417,27 @@ def _barrier(c: Candidate) -> BarrierModel:
     return BarrierModel(InputNormaliser.build(c.barrier.inputs, dims), bnet, taylor)
 
 
+SMOOTH_OPS = frozenset(
+    {"sym", "const", "add", "mul", "div", "pow", "sin", "cos", "tan", "atan", "exp", "tanh"}
+)
+"""Operations whose interval evaluation encloses a function smooth wherever the enclosure is
+finite (a pole, a division by an interval holding 0, gives an unbounded one); ``sqrt``,
+``log`` and the kinks of ``abs``, ``min``, ``max`` and ``atan2`` are left out."""
+
+
+def _control_derivatives(f: Program, n_states: int, n_controls: int) -> Program | None:
+    """``∂f_i/∂u_j`` for every state i and control j (output ``j·n_states + i``), when f and
+    its derivatives use only :data:`SMOOTH_OPS`, so that on a box where an enclosure of
+    ``∂f/∂u_j`` is finite, f is continuously differentiable in u_j; None otherwise."""
+    controls = f.inputs[n_states : n_states + n_controls]
+    try:
+        d = Program([sympy.diff(e, u) for u in controls for e in f.exprs], f.inputs)
+    except (InputError, TypeError, ValueError, KeyError):  # a derivative it cannot compile
+        return None
+    ops = {op for op, _, _ in (*f.nodes, *d.nodes)}
+    return d if ops <= SMOOTH_OPS else None
+
+
 def compile_candidate(c: Candidate) -> Problem:
     """Compile a structurally valid candidate; expression errors name their field."""
     sysm = c.system
@@ -455,4 +477,5 @@ def compile_candidate(c: Candidate) -> Problem:
         domain_hi=np.array(c.domain.hi),
         hold_dt=c.loop.dt if c.loop.kind == "zero_order_hold" else None,
         gamma=c.condition.gamma if c.condition.kind == "gamma" else None,
+        control_derivatives=_control_derivatives(f, len(states), len(sysm.controls)),
     )

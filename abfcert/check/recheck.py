@@ -51,6 +51,7 @@ def recorded_settings(
         tight=st.tight,
         split=st.split,
         lie_bound=st.lie_bound,
+        monotone_controls=st.monotone_controls,
         split_disturbances=st.split_disturbances,
         near_boundary_only=st.near_boundary_only,
         search=False,

@@ -286,6 +286,7 @@ def _next_level(
         start=start,
         lie=s.lie_bound,
         enough=lie_enough(p, s),
+        monotone=s.monotone_controls,
         disturbances=(cw_lo, cw_hi),
     )
     good = certifies(p, clb, s.tau)

@@ -51,6 +51,7 @@ class Settings:
     split: Literal["all", "cyclic"] = "all"  # refinement: 2^d children a level, or 2 (see refine)
     lie_bound: Literal["interval", "affine"] = "interval"  # affine: ∩ the form of check.lie_form
     split_disturbances: bool = False  # refinement splits W too (see refine.split_columns)
+    monotone_controls: bool = False  # affine: L_f B's lower bound by its monotonicity in u
     chunk_size: int = 0  # cells per chunk; 0: automatic, aligned to the classification blocks
     workers: int = field(default_factory=default_workers)
     near_boundary_only: bool = False  # the learner's quick loop: no refinement, no extras

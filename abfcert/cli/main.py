@@ -216,6 +216,13 @@ def _load_private_key(key: str | None) -> tuple[object, str]:
     "affine-arithmetic form over the leaf (tighter on small leaves; about twice the check time)",
 )
 @click.option(
+    "--monotone-controls",
+    is_flag=True,
+    help="with --lie-bound affine: where L_f B provably rises (falls) with a control over the "
+    "leaf, its lower bound also at CROWN's lower (upper) linear bound of that control, which "
+    "has no relaxation gap",
+)
+@click.option(
     "--split-disturbances",
     is_flag=True,
     help="the refinement splits the disturbances' box too, as one more axis (for a policy that "
@@ -299,6 +306,7 @@ def check(
     max_leaves: int | None,
     split: str,
     lie_bound: str,
+    monotone_controls: bool,
     split_disturbances: bool,
     workers: int | None,
     scheduler: str | None,
@@ -319,6 +327,8 @@ def check(
     from abfcert.cli.summary import print_summary
     from abfcert.schema import read_bytes
 
+    if monotone_controls and lie_bound != "affine":
+        raise click.UsageError("--monotone-controls needs --lie-bound affine")
     engines.validate(
         scheduler=scheduler,
         dask_local=dask_local,
@@ -342,6 +352,7 @@ def check(
         lie_bound=lie_bound,
         split_disturbances=split_disturbances,
         side_leaves_per_cell=side_leaves_per_cell or 0,
+        monotone_controls=monotone_controls,
         workers=workers,
         epsilon_max=epsilon_max,
         require=require,

@@ -42,6 +42,7 @@ def _header(pred: cm.Predicate, console: Console) -> None:
         for label, value, default in (
             ("split", st.split, "all"),
             ("Lie bound", st.lie_bound, "interval"),
+            ("monotone controls", "yes" if st.monotone_controls else "no", "no"),
             ("disturbances split", "yes" if st.split_disturbances else "no", "no"),
             ("side-condition leaf budget", f"{st.side_leaves_per_cell:,}/cell", "0/cell"),
         )

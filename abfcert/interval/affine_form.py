@@ -49,6 +49,10 @@ class Form:
     def n_symbols(self) -> int:
         return int(self.a.shape[-1])
 
+    def take(self, rows: np.ndarray) -> Form:
+        """The rows (leading axis) ``rows``."""
+        return Form(self.c[rows], self.a[rows], Interval(self.e.lo[rows], self.e.hi[rows]))
+
     def column(self, key: int | list[int]) -> Form:
         """Column(s) of a form of shape (N, n): shape (N,) for an index, (N, k) for a list."""
         return Form(self.c[:, key], self.a[:, key, :], self.e[:, key])

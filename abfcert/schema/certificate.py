@@ -63,6 +63,11 @@ class SettingsRecord(Strict):
         description="refinement: every leaf into its 2^d children a level (all), or into two "
         "halves along one dimension, the dimensions in turn (cyclic)",
     )
+    monotone_controls: bool = Field(
+        default=False,
+        description="the affine Lie bound's lower bound also at CROWN's linear bounds of the "
+        "controls, where L_f B is proved monotone in them over the leaf",
+    )
     lie_bound: Literal["interval", "affine"] = Field(
         default="interval",
         description="the Lie-derivative bound: the interval dot product (interval), or that "

@@ -97,7 +97,7 @@ def _control_misses(p: Problem, lo: np.ndarray, hi: np.ndarray) -> int:
     outside the form's remainder (float evaluation; 1e-9 slack)."""
     v_lo, v_hi = variable_boxes(p, lo, hi)
     v = af.from_box(v_lo, v_hi)
-    u, _ = lie_form._policy_controls(p, v, v_lo, v_hi)
+    u = lie_form._policy_controls(p, v, v_lo, v_hi).u
     rng = np.random.default_rng(11)
     misses = 0
     r = np.diagonal(v.a, axis1=1, axis2=2)  # from_box: one symbol per variable, radius r
