@@ -22,6 +22,7 @@ from abfcert.check.problem import MLPPolicy, Problem
 from abfcert.interval.affine import dot_lower, dot_upper
 from abfcert.interval.batching import map_fixed_batches
 from abfcert.interval.core import Interval
+from abfcert.interval.crown import LinearBounds
 from abfcert.interval.rounding import F64
 
 
@@ -62,6 +63,11 @@ def control_bounds(
         u_lo, u_hi = p.policy.bounds(v_lo, v_hi, tight=tight, float32_error=float32_error)
     else:
         u_lo, u_hi = p.policy.bounds(v_lo, v_hi, tight=tight)
+    return _saturated(p, u_lo, u_hi)
+
+
+def _saturated(p: Problem, u_lo: F64, u_hi: F64) -> tuple[F64, F64]:
+    """Control bounds saturated to U (an unknown bound: U's)."""
     u_lo = np.clip(u_lo, p.control_lo, p.control_hi)
     u_hi = np.clip(u_hi, p.control_lo, p.control_hi)
     u_lo = np.where(np.isnan(u_lo), p.control_lo, u_lo)
@@ -193,8 +199,11 @@ def held_enclosure(
 
 
 def _leaf_bounds_rows(
-    p: Problem, tight: bool, lo: F64, hi: F64, w_lo: F64, w_hi: F64, *start: F64
+    p: Problem, tight: bool, linear: bool, lo: F64, hi: F64, w_lo: F64, w_hi: F64, *start: F64
 ) -> tuple[F64, ...]:
+    """The leaves' bounds (LeafBounds' fields in order); with ``linear`` (continuous loop, a
+    policy with :attr:`MLPPolicy.linear`) then also the policy's CROWN linear bounds, from the
+    CROWN pass that bounds the controls, for the affine form (LinearBounds' fields)."""
     b_lo, b_hi, g_lo, g_hi = p.barrier.value_and_gradient_bounds(lo, hi, tight=tight)
     v_lo, v_hi = variable_boxes(p, lo, hi, (w_lo, w_hi))
     held: tuple[F64, ...] = ()
@@ -206,6 +215,11 @@ def _leaf_bounds_rows(
         n_s = len(p.states)
         e32_out = np.empty((lo.shape[0], 0)) if e32 is None else e32
         held = (e_lo[:, :n_s], e_hi[:, :n_s], e32_out)
+    elif linear:
+        assert isinstance(p.policy, MLPPolicy)
+        u_lo, u_hi, lin = p.policy.bounds_and_linear(v_lo, v_hi)
+        u_lo, u_hi = _saturated(p, u_lo, u_hi)
+        held = tuple(getattr(lin, f) for f in LinearBounds.__dataclass_fields__)
     else:
         u_lo, u_hi = control_bounds(p, v_lo, v_hi, tight=tight)
     f_lo, f_hi = f_bounds(p, v_lo, v_hi, u_lo, u_hi)
@@ -223,6 +237,7 @@ def _tighten_lie(
     lb: LeafBounds,
     enough: float | None,
     monotone: bool,
+    linear: LinearBounds | None,
 ) -> None:
     """Intersect the Lie bounds with the affine form's (both enclose L_f B), on the leaves where
     that can change whether the lower bound exceeds ``enough``: not already above it, and an
@@ -236,13 +251,19 @@ def _tighten_lie(
         return
     v_lo, v_hi = variable_boxes(p, lo[rows], hi[rows], (w[0][rows], w[1][rows]))
 
-    def form(a: F64, b: F64, *grad: F64) -> tuple[F64, F64]:
-        out = lie_form.lie_bounds(p, a, b, grad=(grad[0], grad[1]) if grad else None, enough=enough)
+    fields = list(LinearBounds.__dataclass_fields__) if linear is not None else []
+
+    def form(a: F64, b: F64, *more: F64) -> tuple[F64, F64]:
+        lin = LinearBounds(*more[: len(fields)]) if fields else None
+        grad = more[len(fields) :]
+        g = (grad[0], grad[1]) if grad else None
+        out = lie_form.lie_bounds(p, a, b, grad=g, enough=enough, linear=lin)
         assert out is not None
         return out
 
+    lin_rows = [getattr(linear, k)[rows] for k in fields]
     g = [lb.g_lo[rows], lb.g_hi[rows]] if monotone else []
-    f_lo, f_hi = map_fixed_batches(form, [v_lo, v_hi, *g])
+    f_lo, f_hi = map_fixed_batches(form, [v_lo, v_hi, *lin_rows, *g])
     lb.lie_lo[rows] = np.fmax(lb.lie_lo[rows], f_lo)
     lb.lie_hi[rows] = np.fmin(lb.lie_hi[rows], f_hi)
 
@@ -276,10 +297,14 @@ def leaf_bounds(
         return LeafBounds(e, e, g, g, e, e, *((held, held, e32) if p.hold_dt is not None else ()))
     w = disturbances if disturbances is not None else disturbance_boxes(p, lo.shape[0])
     arrays = [lo, hi, *w, *(start or ())]
-    out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, a, b, *s), arrays)
-    lb = LeafBounds(*out)
-    if lie == "affine" and lie_form.supported(p):
-        _tighten_lie(p, lo, hi, w, lb, enough, monotone)
+    affine = lie == "affine" and lie_form.supported(p)
+    linear = affine and tight and isinstance(p.policy, MLPPolicy) and p.policy.linear
+    out = map_fixed_batches(lambda a, b, *s: _leaf_bounds_rows(p, tight, linear, a, b, *s), arrays)
+    n = len(LinearBounds.__dataclass_fields__)
+    lin = LinearBounds(*out[-n:]) if linear else None
+    lb = LeafBounds(*(out[:-n] if linear else out))
+    if affine:
+        _tighten_lie(p, lo, hi, w, lb, enough, monotone, lin)
     return lb
 
 

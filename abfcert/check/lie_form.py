@@ -169,8 +169,11 @@ def _squashed(pol: MLPPolicy, y: af.Form) -> af.Form:
     return y.column([order.index(j) for j in range(len(order))])
 
 
-def _policy_controls(p: Problem, v: af.Form, v_lo: F64, v_hi: F64) -> Controls:
-    """The controls (see :class:`Controls`)."""
+def _policy_controls(
+    p: Problem, v: af.Form, v_lo: F64, v_hi: F64, linear: LinearBounds | None = None
+) -> Controls:
+    """The controls (see :class:`Controls`); ``linear``: CROWN's linear bounds of the network
+    over these boxes when already computed (the interval bound's pass), else computed here."""
     pol = p.policy
     if isinstance(pol, AnalyticPolicy):
         n = v.c.shape[1]
@@ -183,7 +186,7 @@ def _policy_controls(p: Problem, v: af.Form, v_lo: F64, v_hi: F64) -> Controls:
         inside = bool(np.all(pol.low >= p.control_lo) and np.all(pol.high <= p.control_hi))
     if pol.crown is not None and pol.net.layers[-1].activation.name == "identity":
         lo, hi = pol.normaliser.boxes(v_lo, v_hi)
-        lb = output_linear_bounds(pol.crown, lo, hi)
+        lb = output_linear_bounds(pol.crown, lo, hi) if linear is None else linear
         return Controls(_squashed(pol, _crown_form(x, lb, lo, hi)), inside, x, lb)
     return Controls(_squashed(pol, _network(pol.net, x)), inside)
 
@@ -268,6 +271,7 @@ def lie_bounds(
     *,
     grad: tuple[F64, F64] | None = None,
     enough: float | None = None,
+    linear: LinearBounds | None = None,
 ) -> tuple[F64, F64] | None:
     """Bounds of L_f B over the variable boxes (rows), or None if :func:`supported` is false.
 
@@ -279,12 +283,13 @@ def lie_bounds(
     network (its upper one where L_f B falls), whose form has no relaxation gap. The lower
     bound is the better of the two forms'; the upper bound is the plain form's. Every step
     after CROWN is elementwise over the leaves, so a leaf's bounds do not depend on which
-    other leaves take it."""
+    other leaves take it. ``linear``: the policy's CROWN linear bounds over these boxes, if
+    the caller has them (see :func:`_policy_controls`)."""
     if not supported(p):
         return None
     v = af.from_box(v_lo, v_hi)
     g = _gradient(p, v.column(list(p.dim_columns)))
-    ctl = _policy_controls(p, v, v_lo, v_hi)
+    ctl = _policy_controls(p, v, v_lo, v_hi, linear)
     u = _saturated(p, ctl.u, ctl.inside)
     r = _lie_range(p, v, g, u)
     if grad is None or ctl.linear is None or p.control_derivatives is None:

@@ -20,7 +20,7 @@ from abfcert.interval import elementary as iv
 from abfcert.interval.batching import map_fixed_batches
 from abfcert.interval.compiler import Program
 from abfcert.interval.core import Interval, div, sub
-from abfcert.interval.crown import CrownModel
+from abfcert.interval.crown import CrownModel, LinearBounds, output_linear_bounds
 from abfcert.interval.crown import output_bounds as crown_output_bounds
 from abfcert.interval.float32 import Float32Network, output_error, squash_error
 from abfcert.interval.mlp import (
@@ -118,6 +118,31 @@ class MLPPolicy:
             y_lo, y_hi = crown_output_bounds(self.crown, lo, hi)
         else:
             y_lo, y_hi = value_bounds(self.net, lo, hi)
+        return self._controls(y_lo, y_hi, float32_error, lo, hi)
+
+    @property
+    def linear(self) -> bool:
+        """Whether CROWN's linear bounds of the network (:meth:`bounds_and_linear`) exist: an
+        exact network, its output layer affine."""
+        return (
+            self.crown is not None
+            and self.float32 is None
+            and self.net.layers[-1].activation.name == "identity"
+        )
+
+    def bounds_and_linear(self, var_lo: F64, var_hi: F64) -> tuple[F64, F64, LinearBounds]:
+        """:meth:`bounds` (tight) and the CROWN linear bounds of the network's output over the
+        normalised boxes, from one CROWN pass (the bounds are the very same floats)."""
+        assert self.crown is not None and self.linear
+        lo, hi = self.normaliser.boxes(var_lo, var_hi)
+        lb = output_linear_bounds(self.crown, lo, hi)
+        u_lo, u_hi = self._controls(lb.z_lo, lb.z_hi, None, lo, hi)
+        return u_lo, u_hi, lb
+
+    def _controls(
+        self, y_lo: F64, y_hi: F64, float32_error: F64 | None, lo: F64, hi: F64
+    ) -> tuple[F64, F64]:
+        """The network's output bounds to control bounds: float32 error, squash, order."""
         e_y = None
         if self.float32 is not None:
             e_y = output_error(self.float32, lo, hi) if float32_error is None else float32_error
