@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cached_property
 
 import numpy as np
 import sympy
@@ -304,11 +305,17 @@ class Problem:
     domain_hi: F64
     hold_dt: float | None = None  # zero-order-hold loop: the control period
     gamma: float | None = None  # the γ form of the condition: L_f B + γ B > τ on {B ≥ 0}
-    control_derivatives: Program | None = None  # ∂f_i/∂u_j at output j·n_states + i
 
     @property
     def n_dims(self) -> int:
         return len(self.dims)
+
+    @cached_property
+    def control_derivatives(self) -> Program | None:
+        """``∂f_i/∂u_j`` (output ``j·n_states + i``) when f is smooth in the controls, else
+        None (:func:`_control_derivatives`); built on first use, as only the monotone
+        substitution needs it and differentiating a long model takes seconds."""
+        return _control_derivatives(self.f, len(self.states), len(self.control_lo))
 
 
 def _variable_box(c: Candidate, index: dict[str, int]) -> tuple[F64, F64]:
@@ -502,5 +509,4 @@ def compile_candidate(c: Candidate) -> Problem:
         domain_hi=np.array(c.domain.hi),
         hold_dt=c.loop.dt if c.loop.kind == "zero_order_hold" else None,
         gamma=c.condition.gamma if c.condition.kind == "gamma" else None,
-        control_derivatives=_control_derivatives(f, len(states), len(sysm.controls)),
     )

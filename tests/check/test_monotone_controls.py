@@ -148,6 +148,7 @@ def _toy(equation: str = "u") -> dict[str, Any]:
 
 def test_a_model_not_smooth_in_the_controls_gets_no_derivatives() -> None:
     smooth = compile_candidate(load_candidate(to_bytes(_toy())))
+    assert "control_derivatives" not in vars(smooth)  # built only when the option needs it
     assert smooth.control_derivatives is not None
     for eq in ("abs(u) - x", "max(u, 0) - x", "sqrt(u**2 + 1) - 2*x", "atan2(u, x + 4) - x"):
         p = compile_candidate(load_candidate(to_bytes(_toy(eq))))
