@@ -4,7 +4,9 @@
 * ``widths``: leaves centred on 300 points of {B = 0}, of 1/4, 1/8 and 1/16 of a base cell,
   over κ's whole interval and its upper half: the share of leaves whose lower bound is
   positive without and with the substitution, the median gain of the lower bound, the share
-  of leaves where each control's sign is proved, the seconds of each bound; and the sampled
+  of leaves where each control's sign is proved over the whole control box (the bound itself
+  tests it over the far narrower hull of the leaf's control values), the seconds of each
+  bound; and the sampled
   minimum of L_f B (256 points a leaf), which both lower bounds must stay below.
 * ``refined``: the seeded 600-cell sample of ``disturbance_split.py`` refined under
   ``--split cyclic --split-disturbances --lie-bound affine`` at the default per-cell budget,
