@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from abfcert.check import enclosure
-from abfcert.check.bounds import leaf_bounds
+from abfcert.check.bounds import LeafBounds, leaf_bounds
 from abfcert.check.classify import classify
 from abfcert.check.condition import certifies, lie_enough
 from abfcert.check.geometry import level_set_area, orientation
@@ -204,14 +204,9 @@ class _Replay:
         return self.stopped.copy()
 
 
-def refine_cells(
-    p: Problem, grid: Grid, s: Settings, cells: np.ndarray, max_leaves: int
-) -> Refined:
-    """Steps 3 and 4 on the boundary cells ``cells`` (flat indices) not certified by their
-    own bound: refinement within ``max_leaves`` leaves each, interleaved with the search (a
-    cell proved a violation stops refining)."""
-    lo, hi = grid.boxes(cells)
-    lb = leaf_bounds(
+def _cell_bounds(p: Problem, s: Settings, lo: F64, hi: F64) -> LeafBounds:
+    """The base cells' bounds as the settings ask for them (see :func:`leaf_bounds`)."""
+    return leaf_bounds(
         p,
         lo,
         hi,
@@ -220,6 +215,16 @@ def refine_cells(
         enough=lie_enough(p, s),
         monotone=s.monotone_controls,
     )
+
+
+def refine_cells(
+    p: Problem, grid: Grid, s: Settings, cells: np.ndarray, max_leaves: int
+) -> Refined:
+    """Steps 3 and 4 on the boundary cells ``cells`` (flat indices) not certified by their
+    own bound: refinement within ``max_leaves`` leaves each, interleaved with the search (a
+    cell proved a violation stops refining)."""
+    lo, hi = grid.boxes(cells)
+    lb = _cell_bounds(p, s, lo, hi)
     searcher = _Searcher(p, s, cells.size)
     decide: _Searcher | _Replay | None = None
     if p.candidate.loop.kind == "continuous" and not s.near_boundary_only:
@@ -264,15 +269,7 @@ def check_chunk(p: Problem, grid: Grid, s: Settings, index: np.ndarray) -> Chunk
     lo, hi = grid.boxes(index[rows])
     n = rows.size
     zero, pair = proven_zeros(p, lo, hi)
-    lb = leaf_bounds(
-        p,
-        lo,
-        hi,
-        tight=s.tight,
-        lie=s.lie_bound,
-        enough=lie_enough(p, s),
-        monotone=s.monotone_controls,
-    )
+    lb = _cell_bounds(p, s, lo, hi)
     orient = orientation(lb.g_lo, lb.g_hi, grid.widths()) if n else np.zeros(0, dtype=np.int8)
     ok = certifies(p, lb, s.tau)
     status[rows] = np.where(ok, CERTIFIED, UNDECIDED)
