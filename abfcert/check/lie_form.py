@@ -104,20 +104,21 @@ def _network(net: Network, x: af.Form) -> af.Form:
     return x
 
 
-def _linear(x: af.Form, coef: F64, const: F64) -> af.Form:
-    """``coef·x + const`` (coef (N, out, n), const (N, out), floats) as a form; the form's
-    operations enclose the rounding of the products and sums."""
+def _times(x: af.Form, coef: F64) -> af.Form:
+    """``coef·x`` (coef (N, out, n), floats) as a form of shape (N, out); the form's operations
+    enclose the rounding of the products and sums."""
+    n_out, n_in = coef.shape[1], coef.shape[2]
     return af.stack(
         [
-            af.shift(
-                af.total(
-                    [af.scale(x.column(i), _point(coef[:, o, i])) for i in range(coef.shape[2])]
-                ),
-                _point(const[:, o]),
-            )
-            for o in range(coef.shape[1])
+            af.total([af.scale(x.column(i), _point(coef[:, o, i])) for i in range(n_in)])
+            for o in range(n_out)
         ]
     )
+
+
+def _linear(x: af.Form, coef: F64, const: F64) -> af.Form:
+    """``coef·x + const`` (const (N, out), floats) as a form."""
+    return af.shift(_times(x, coef), _point(const))
 
 
 def _crown_form(x: af.Form, lb: LinearBounds, lo: F64, hi: F64) -> af.Form:
@@ -128,18 +129,12 @@ def _crown_form(x: af.Form, lb: LinearBounds, lo: F64, hi: F64) -> af.Form:
     m = 0.5 * lb.lower + 0.5 * lb.upper  # (N, out, n)
     d_lo = sub(Interval(lb.lower, lb.lower), Interval(m, m))
     d_hi = sub(Interval(lb.upper, lb.upper), Interval(m, m))
-    n_out = m.shape[1]
     box_lo = np.broadcast_to(lo[:, None, :], m.shape)
     box_hi = np.broadcast_to(hi[:, None, :], m.shape)
     g_lo = down(dot_lower(d_lo.lo, d_lo.hi, box_lo, box_hi) + lb.lower_const)
     g_hi = up(dot_upper(d_hi.lo, d_hi.hi, box_lo, box_hi) + lb.upper_const)
     gap = Interval(np.where(np.isnan(g_lo), -np.inf, g_lo), np.where(np.isnan(g_hi), np.inf, g_hi))
-    y = af.stack(
-        [
-            af.total([af.scale(x.column(i), _point(m[:, o, i])) for i in range(m.shape[2])])
-            for o in range(n_out)
-        ]
-    )
+    y = _times(x, m)
     return af.collapse(Interval(y.c, y.c), Interval(y.a, y.a), add(y.e, gap))
 
 
