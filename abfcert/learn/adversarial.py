@@ -112,6 +112,10 @@ class BarrierConfig:
     # safe anchors on the initial box's surface (its faces of every dimension and its 2^d
     # vertices), where B ≥ 0 is hardest to hold and uniform anchors in 5-D almost never fall
     initial_surface: int = 0
+    # safe-state rollouts started there too (the vertices and this many surface points): the
+    # closed loop from the box's corners sweeps tubes that uniform starts almost never enter,
+    # and {B ≥ 0} must hold along them for the initial box to lie inside it
+    initial_surface_rollouts: int = 0
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -124,7 +128,8 @@ class BarrierConfig:
         if self.refine_sample == 0:
             for k in ("refine_sample", "refine_leaves"):
                 d.pop(k)
-        for k in ("worst_signs", "initial_surface"):  # every earlier record stays as it was
+        for k in ("worst_signs", "initial_surface", "initial_surface_rollouts"):
+            # every earlier record stays as it was
             if getattr(self, k) == 0:
                 d.pop(k)
         return d
@@ -182,14 +187,17 @@ def _face_points(rng: np.random.Generator, instance: Instance, n: int) -> np.nda
     return x
 
 
-def initial_surface_points(instance: Instance, n: int, seed: int) -> np.ndarray:
+def initial_surface_points(
+    instance: Instance, n: int, seed: int, stream: int = 0x1B5
+) -> np.ndarray:
     """The 2^d vertices of the initial box, then ``n`` points on its surface: uniform in the
     box, each coordinate moved to one of its ends with probability ½ (at least one is), so
-    every face dimension is drawn. Their own generator: the other data stay as without them."""
+    every face dimension is drawn. Their own generator (``stream`` tells the anchors' from the
+    rollout starts'): the other data stay as without them."""
     lo, hi = np.array(instance.initial_lo), np.array(instance.initial_hi)
     d = lo.size
     vertices = hidden_vertices((instance.initial_lo, instance.initial_hi))
-    rng = np.random.default_rng((seed, 0x1B5))
+    rng = np.random.default_rng((seed, stream))
     x = rng.uniform(lo, hi, size=(n, d))
     snap = rng.random((n, d)) < 0.5
     snap[np.arange(n), rng.integers(0, d, size=n)] = True
@@ -254,7 +262,10 @@ def prepare_data(
     the recorded full states of X_s (the nearest-neighbour synthesis' data)."""
     pol = controller(block, instance)
     t0 = time.perf_counter()
-    xs, stats = safe_states(rng, instance, pol, cfg.safe)
+    starts = None
+    if cfg.initial_surface_rollouts:
+        starts = initial_surface_points(instance, cfg.initial_surface_rollouts, cfg.seed, 0x5AF)
+    xs, stats = safe_states(rng, instance, pol, cfg.safe, starts=starts)
     t1 = time.perf_counter()
     xu, knn_rounds = sample_unsafe(
         rng, instance.observe(xs), instance.lo, instance.hi, cfg.n_unsafe, m=cfg.knn_m, k=cfg.knn_k

@@ -44,11 +44,15 @@ def safe_states(
     policy: Policy,
     cfg: SafeConfig,
     skip: int = 0,
+    starts: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict[str, float]]:
     """``N_s`` full states visited by non-failing rollouts from uniform initial states (the
-    first ``skip`` steps of each rollout left out)."""
-    n = cfg.trajectories
-    x0 = rng.uniform(cfg.init_low, cfg.init_high, size=(n, instance.n_states))
+    first ``skip`` steps of each rollout left out), and from ``starts`` too when given (rows
+    after the uniform draws, which stay the same; the tracks of all are drawn after them)."""
+    x0 = rng.uniform(cfg.init_low, cfg.init_high, size=(cfg.trajectories, instance.n_states))
+    if starts is not None:
+        x0 = np.concatenate([x0, starts])
+    n = x0.shape[0]
     r = rollout(instance, policy, x0, cfg.steps, tracks=random_tracks(rng, n, instance.kappa))
     ok = ~r.failed
     pool = r.states[skip :: cfg.stride][:, ok].reshape(-1, instance.n_states)

@@ -12,7 +12,7 @@ pytest.importorskip("torch")
 pytest.importorskip("sklearn")
 
 from abfcert.learn import presets
-from abfcert.learn.adversarial import run_barrier
+from abfcert.learn.adversarial import BarrierConfig, run_barrier
 from abfcert.learn.env import DynamicPathTrackingEnv, make_env
 from abfcert.learn.instance import DYNAMIC, DYNAMIC5
 from abfcert.learn.runfolder import RunFolder
@@ -116,3 +116,27 @@ def test_initial_surface_anchors_lie_on_the_initial_box_and_leave_the_other_data
     assert np.array_equal(more[0].unsafe, base[0].unsafe) and np.array_equal(more[1], base[1])
     assert more[2]["anchors_initial"] == pre.barrier.anchors + 132
     assert "initial_surface" in cfg.to_json() and "initial_surface" not in pre.barrier.to_json()
+
+
+def test_initial_surface_rollouts_start_safe_rollouts_on_the_initial_box_corners() -> None:
+    from abfcert.learn.adversarial import initial_surface_points, prepare_data
+
+    pre = presets.toy(seed=1, system="dynamic5")
+    block = dynamic_linear_controller()
+    base = prepare_data(pre.barrier, pre.instance, block, np.random.default_rng(0))
+    cfg = replace(pre.barrier, initial_surface_rollouts=40)
+    more = prepare_data(cfg, pre.instance, block, np.random.default_rng(0))
+    assert more[2]["rollouts"] == base[2]["rollouts"] + 32 + 40
+    assert more[2]["pool"] > base[2]["pool"]
+    # the starts are their own stream, not the anchors'
+    starts = initial_surface_points(pre.instance, 40, seed=1, stream=0x5AF)
+    assert not np.array_equal(starts[32:], initial_surface_points(pre.instance, 40, seed=1)[32:])
+
+    # the safe data now reach the initial box's vertices (the rollouts' first states)
+    def vertices_held(safe: np.ndarray) -> int:
+        return int((np.abs(safe[:, None, :] - starts[None, :32]).max(axis=2) == 0).any(0).sum())
+
+    assert vertices_held(more[0].safe) > vertices_held(base[0].safe) == 0
+    key = "initial_surface_rollouts"
+    assert key in cfg.to_json() and key not in pre.barrier.to_json()
+    assert BarrierConfig.from_json(cfg.to_json()) == cfg
