@@ -36,7 +36,7 @@ REGENERATED = {"baselines/kinematic-mpc/sampled.cert.json": 2}
 
 # Certificates whose whole re-check takes most of an hour (the 5-D grid): a seeded sample of
 # their boundary cells is re-run instead (``verify --recheck-sample``), with every other audit.
-SAMPLE_RECHECKED = {"dynamic-5d/interval.cert.json": 200}
+SAMPLE_RECHECKED = {"dynamic-5d/interval.cert.json": 200, "dynamic-5d/affine.cert.json": 200}
 
 
 def _regenerate(cand: Path, substeps: int, tmp: Path) -> Path:
