@@ -42,7 +42,14 @@ import numpy as np
 
 from abfcert.errors import InputError
 from abfcert.learn import candidate as cbuild
-from abfcert.learn.barrier import BandLoss, LossWeights, TrainingSet, make_net, train
+from abfcert.learn.barrier import (
+    BandLoss,
+    InitialLoss,
+    LossWeights,
+    TrainingSet,
+    make_net,
+    train,
+)
 from abfcert.learn.export import barrier_block
 from abfcert.learn.hiddenbox import HiddenBoxConfig, choose_box, outside
 from abfcert.learn.instance import KINEMATIC, Instance
@@ -116,6 +123,14 @@ class BarrierConfig:
     # closed loop from the box's corners sweeps tubes that uniform starts almost never enter,
     # and {B ≥ 0} must hold along them for the initial box to lie inside it
     initial_surface_rollouts: int = 0
+    # the initial states' own term (barrier.py): the initial anchors (uniform and surface)
+    # charged w_i φ(m_i − B) on a batch of their own, so that the rounds cannot trade them away
+    initial_weight: float = 0.0
+    initial_margin: float = 0.2
+    # and each round, this many fresh points of the initial box's surface (and its vertices)
+    # in float: those with B < m_i join the initial states, worst first; the points with B < 0
+    # count first in the choice of the round (the check would prove such a failure)
+    initial_probe: int = 0
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -128,9 +143,12 @@ class BarrierConfig:
         if self.refine_sample == 0:
             for k in ("refine_sample", "refine_leaves"):
                 d.pop(k)
-        for k in ("worst_signs", "initial_surface", "initial_surface_rollouts"):
+        for k in ("worst_signs", "initial_surface", "initial_surface_rollouts", "initial_probe"):
             # every earlier record stays as it was
             if getattr(self, k) == 0:
+                d.pop(k)
+        if self.initial_weight == 0:
+            for k in ("initial_weight", "initial_margin"):
                 d.pop(k)
         return d
 
@@ -286,6 +304,7 @@ def prepare_data(
         observed_successors(instance, pol, safe, cfg.lie_over_hidden),
         np.concatenate([xu, faces, boxes]),
         instance.dt,
+        initial=instance.observe(init) if cfg.initial_weight else None,
     )
     holdout, holdout_failed = holdout_states(rng, instance, pol, cfg.safe)
     recorded = xs
@@ -445,7 +464,13 @@ def run_barrier(
         if old.get("policy_sha256") != policy_hash:
             raise InputError(f"{run.path} was made with another policy; use a new --run-dir")
         arr = run.load_arrays("data.npz")
-        ts = TrainingSet(arr["safe"], arr["successors"], arr["unsafe"], float(arr["dt"]))
+        ts = TrainingSet(
+            arr["safe"],
+            arr["successors"],
+            arr["unsafe"],
+            float(arr["dt"]),
+            initial=arr.get("initial"),
+        )
         holdout = arr["holdout"]
         recorded = arr["recorded"] if "recorded" in arr else arr["safe"]
         prep = old.get("prepare", {})
@@ -473,6 +498,8 @@ def run_barrier(
         }
         if instance.hidden:
             arrays["recorded"] = recorded
+        if ts.initial is not None:
+            arrays["initial"] = ts.initial
         run.save_arrays("data.npz", **arrays)
     stages["sampling"] = round(time.perf_counter() - t, 2)
     synth = Synthesizer(instance, recorded)
@@ -496,6 +523,7 @@ def run_barrier(
                 ts.dt,
                 arr.get("boundary"),
                 arr.get("boundary_successors"),
+                initial=arr.get("initial", ts.initial),
             )
     if source is not None:
         successors_of = source.successors
@@ -520,6 +548,9 @@ def run_barrier(
         BandLoss(cfg.lie_band_width, cfg.lie_band_weight, cfg.lie_band_margin)
         if cfg.lie_band
         else None
+    )
+    initial_loss = (
+        InitialLoss(cfg.initial_weight, cfg.initial_margin) if cfg.initial_weight else None
     )
     prov = {
         "command": command,
@@ -574,6 +605,7 @@ def run_barrier(
                 batch=cfg.batch,
                 seed=cfg.seed + r,
                 band=band_loss,
+                initial=initial_loss,
             )
             t1 = time.perf_counter()
             bblock = barrier_block(net, instance.dims)
@@ -609,6 +641,9 @@ def run_barrier(
             )
             if q.sign_wrong is not None:
                 entry["sign_wrong"] = list(q.sign_wrong)  # must be unsafe, must be safe
+            probed = np.empty((0, instance.lo.size))
+            if cfg.initial_probe:
+                probed, entry["initial_wrong"] = _probe_initial(net, instance, cfg, r)
             violations = q.uncertified + entry["sign_failures"]
             if best_unc is None or violations < best_unc:
                 best_unc, stale = violations, 0
@@ -638,8 +673,12 @@ def run_barrier(
                     np.concatenate([cx[~lab], neg]),
                     bnd,
                     successors_of(synth.full(bnd), cfg.lie_over_hidden) if bnd.shape[0] else None,
+                    probed,
                 )
+                entry["added_initial"] = int(probed.shape[0])
                 arrays = {"safe": ts.safe, "successors": ts.successors, "unsafe": ts.unsafe}
+                if ts.initial is not None:
+                    arrays["initial"] = ts.initial
                 if ts.boundary is not None and ts.boundary_successors is not None:
                     arrays |= {
                         "boundary": ts.boundary,
@@ -747,16 +786,35 @@ def _label(block: dict[str, Any]) -> str:
     return str(block.get("name", "analytic")).split(" ")[0][:100]
 
 
+def _probe_initial(
+    net: Any, instance: Instance, cfg: BarrierConfig, r: int
+) -> tuple[np.ndarray, int]:
+    """Round ``r``'s probe of the initial box (its vertices and ``cfg.initial_probe`` fresh
+    surface points, a stream of their own): the observations where float B < m_i, worst
+    first (at most ``cfg.max_counterexamples``), and how many have B < 0."""
+    import torch
+
+    x = instance.observe(initial_surface_points(instance, cfg.initial_probe, cfg.seed, 0x9B00 + r))
+    with torch.no_grad():
+        b = net(torch.tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
+    low = np.argsort(b, kind="stable")
+    low = low[b[low] < cfg.initial_margin][: cfg.max_counterexamples]
+    return x[low], int((b < 0).sum())
+
+
 def _rank(e: dict[str, Any]) -> tuple[int, float]:
     """The quick check's largest per-class ε plus the share of sign failures (prescribed-sign
     cells not proved without refinement); smaller is better. Refinement in the final check
     usually settles both, so neither is a veto. Before both, with ``worst_signs``: the
     prescribed-sign cells where float B has the wrong sign at a point (``sign_wrong``), which
     no refinement settles: the check proves such a failure and rejects the candidate whatever
-    its ε (in 5-D they fall over many rounds while the estimated ε rises)."""
+    its ε (in 5-D they fall over many rounds while the estimated ε rises); with
+    ``initial_probe``, the probe's points of the initial box where float B < 0 with them (the
+    cells' centres and random points rarely meet the box's corners)."""
     vv = e["verdict_value"]
     share = e.get("sign_failures", 0) / max(1, e["boundary"])
-    return int(sum(e.get("sign_wrong", ()))), (1.0 if vv is None else float(vv)) + share
+    wrong = int(sum(e.get("sign_wrong", ()))) + int(e.get("initial_wrong", 0))
+    return wrong, (1.0 if vv is None else float(vv)) + share
 
 
 def _limit(rng: np.random.Generator, x: np.ndarray, n: int) -> np.ndarray:

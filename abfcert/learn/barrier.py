@@ -28,6 +28,13 @@ for it, L̂B > 0 on {B = 0}, at the synthesized hidden states the sampled mode w
 ``w_b Σ_b 1[|B| < w_band] φ(m_b − L̂B(x_b)) / max(1, Σ_b 1[|B| < w_band])``, the batches
 drawn from the band states with |B| < 4 w_band when training starts (a round moves the
 level by less than that).
+
+Optionally (``initial`` states, a subset of the initial set: its vertices, surface and the
+adversarial loop's probes) a term of their own, ``w_i mean_i φ(m_i − B(x_i))``, on a batch of
+their own: among the safe states they are a few thousand of tens of thousands, and the rounds'
+counterexamples, which outnumber them more each round, trade them away (measured in 5-D: the
+initial box's corners fall out of {B ≥ 0} from the third round on, and the check then proves
+the candidate rejected whatever its ε).
 """
 
 from __future__ import annotations
@@ -81,6 +88,14 @@ class BandLoss:
     margin: float = 0.5
 
 
+@dataclass(frozen=True)
+class InitialLoss:
+    """The initial states' term (see above): weight ``w_i``, margin ``m_i``."""
+
+    weight: float
+    margin: float = 0.2
+
+
 @dataclass
 class TrainingSet:
     """Safe states with their successors (shape (N_s, K, d)), unsafe states, Δt; all over the
@@ -94,6 +109,7 @@ class TrainingSet:
     boundary_successors: np.ndarray | None = None
     band: np.ndarray | None = None  # states charged the Lie term near {B = 0} (see above)
     band_successors: np.ndarray | None = None
+    initial: np.ndarray | None = None  # states charged the initial term (see above)
 
     def add(
         self,
@@ -102,6 +118,7 @@ class TrainingSet:
         unsafe: np.ndarray,
         boundary: np.ndarray | None = None,
         boundary_successors: np.ndarray | None = None,
+        initial: np.ndarray | None = None,
     ) -> TrainingSet:
         b, bs = self.boundary, self.boundary_successors
         if boundary is not None and boundary.shape[0]:
@@ -117,7 +134,14 @@ class TrainingSet:
             bs,
             self.band,
             self.band_successors,
+            _cat(self.initial, initial),
         )
+
+
+def _cat(a: np.ndarray | None, b: np.ndarray | None) -> np.ndarray | None:
+    if b is None or not b.shape[0]:
+        return a
+    return b if a is None else np.concatenate([a, b])
 
 
 def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]:
@@ -148,10 +172,15 @@ def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]
         terms["band_lie"] = (
             bl.weight * (near * relu(bl.margin - lie_n)).sum() / near.sum().clamp(min=1.0)
         )
+    if "initial" in data:
+        il: InitialLoss = data["initial_loss"]
+        terms["initial"] = il.weight * relu(il.margin - net(data["initial"])).mean()
     return terms
 
 
-def to_tensors(ts: TrainingSet, band: BandLoss | None = None) -> dict[str, Any]:
+def to_tensors(
+    ts: TrainingSet, band: BandLoss | None = None, initial: InitialLoss | None = None
+) -> dict[str, Any]:
     import torch
 
     out = {
@@ -169,11 +198,14 @@ def to_tensors(ts: TrainingSet, band: BandLoss | None = None) -> dict[str, Any]:
         out["band"] = torch.tensor(ts.band, dtype=torch.float32)
         out["band_successors"] = torch.tensor(ts.band_successors, dtype=torch.float32)
         out["band_loss"] = band
+    if initial is not None and ts.initial is not None and ts.initial.shape[0]:
+        out["initial"] = torch.tensor(ts.initial, dtype=torch.float32)
+        out["initial_loss"] = initial
     return out
 
 
 def _take(
-    data: dict[str, Any], i_s: Any, i_u: Any, i_b: Any = None, i_n: Any = None
+    data: dict[str, Any], i_s: Any, i_u: Any, i_b: Any = None, i_n: Any = None, i_i: Any = None
 ) -> dict[str, Any]:
     out = {
         "safe": data["safe"][i_s],
@@ -188,6 +220,9 @@ def _take(
         out["band"] = data["band"][i_n]
         out["band_successors"] = data["band_successors"][i_n]
         out["band_loss"] = data["band_loss"]
+    if i_i is not None:
+        out["initial"] = data["initial"][i_i]
+        out["initial_loss"] = data["initial_loss"]
     return out
 
 
@@ -202,13 +237,14 @@ def train(
     seed: int = 0,
     on_step: Any = None,
     band: BandLoss | None = None,
+    initial: InitialLoss | None = None,
 ) -> dict[str, float]:
     """Adam on loss (5) over random mini-batches of ``batch`` safe and ``batch`` unsafe states
     (the full set when smaller); warm start: ``net`` continues from its weights."""
     import torch
 
     torch.set_num_threads(1)
-    data = to_tensors(ts, band)
+    data = to_tensors(ts, band, initial)
     gen = torch.Generator().manual_seed(seed)
     n_s, n_u = data["safe"].shape[0], data["unsafe"].shape[0]
     opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -231,8 +267,12 @@ def train(
             i_n = pool_n[
                 torch.randint(pool_n.numel(), (min(batch, pool_n.numel()),), generator=gen)
             ]
+        i_i = None
+        if "initial" in data:
+            n_i = data["initial"].shape[0]
+            i_i = torch.randint(n_i, (min(batch, n_i),), generator=gen)
         opt.zero_grad()
-        terms = loss_terms(net, _take(data, i_s, i_u, i_b, i_n), w)
+        terms = loss_terms(net, _take(data, i_s, i_u, i_b, i_n, i_i), w)
         total = sum(terms.values())
         total.backward()  # type: ignore[union-attr]
         opt.step()
@@ -244,4 +284,6 @@ def train(
         last["total"] = sum(last.values())
         last["safe_inside"] = float((net(data["safe"]) >= 0).float().mean())
         last["unsafe_outside"] = float((net(data["unsafe"]) < 0).float().mean())
+        if "initial" in data:
+            last["initial_inside"] = float((net(data["initial"]) >= 0).float().mean())
     return last

@@ -11,6 +11,7 @@ torch = pytest.importorskip("torch")
 
 from abfcert.learn.barrier import (  # noqa: E402
     BandLoss,
+    InitialLoss,
     LossWeights,
     TrainingSet,
     loss_terms,
@@ -115,3 +116,42 @@ def test_band_states_survive_adding_round_data() -> None:
     )
     out = ts.add(np.zeros((2, 3)), np.zeros((2, 2, 3)), np.ones((2, 3)))
     assert out.band is band and out.safe.shape[0] == 3
+
+
+def test_initial_term_charges_the_initial_states_with_its_own_weight_and_margin() -> None:
+    net = Affine(1.0)
+    safe = np.array([[0.0, 0.0, 30.0]])
+    succ = np.stack([safe - [0.01, 0, 0]] * 2, axis=1)
+    unsafe = np.array([[2.0, 0.0, 30.0]])
+    # B = 1 − d_e: 1.0, 0.9 and −0.2 against m_i = 0.5
+    init = np.array([[0.0, 0.0, 30.0], [0.1, 0.0, 30.0], [1.2, 0.0, 30.0]])
+    ts = replace(TrainingSet(safe, succ, unsafe, 0.01), initial=init)
+    w = LossWeights(l2=0.0)
+    t = loss_terms(net, to_tensors(ts, initial=InitialLoss(weight=4.0, margin=0.5)), w)
+    assert float(t["initial"]) == pytest.approx(4.0 * 0.7 / 3, abs=1e-6)
+    assert "initial" not in loss_terms(net, to_tensors(ts), w)  # off without an InitialLoss
+    # kept, and grown, by the rounds' additions
+    more = ts.add(np.zeros((2, 3)), np.zeros((2, 2, 3)), np.ones((2, 3)), initial=init[:1])
+    assert more.initial is not None and more.initial.shape[0] == 4
+    assert ts.add(np.zeros((2, 3)), np.zeros((2, 2, 3)), np.ones((2, 3))).initial is init
+
+
+def test_initial_term_holds_initial_states_the_other_data_outvote() -> None:
+    """Initial states inside a crowd of unsafe states: the safe term alone gives them up, the
+    initial term with its own batch keeps them inside {B ≥ 0}."""
+    rng = np.random.default_rng(0)
+    safe = rng.uniform([-1, -0.3, 27], [1, 0.3, 33], size=(400, 3))
+    init = rng.uniform([1.2, -0.1, 29], [1.4, 0.1, 31], size=(20, 3))
+    unsafe = rng.uniform([1.1, -0.3, 27], [1.5, 0.3, 33], size=(4000, 3))
+    both = np.concatenate([safe, init])
+    plain = TrainingSet(both, np.stack([both * [0.99, 0.99, 1]] * 2, axis=1), unsafe, 0.01)
+    held = replace(plain, initial=init)
+    x = torch.tensor(init, dtype=torch.float32)
+    net_a, net_b = make_net(LO, HI, hidden=32), make_net(LO, HI, hidden=32)
+    a = train(net_a, plain, LossWeights(), 400, lr=1e-2, batch=512)
+    b = train(net_b, held, LossWeights(), 400, lr=1e-2, batch=512, initial=InitialLoss(20.0))
+    with torch.no_grad():
+        assert float((net_a(x) >= 0).float().mean()) < 0.5  # given up without the term
+        inside = float((net_b(x) >= 0).float().mean())
+    assert b["initial_inside"] == inside == 1.0
+    assert "initial_inside" not in a

@@ -140,3 +140,65 @@ def test_initial_surface_rollouts_start_safe_rollouts_on_the_initial_box_corners
     key = "initial_surface_rollouts"
     assert key in cfg.to_json() and key not in pre.barrier.to_json()
     assert BarrierConfig.from_json(cfg.to_json()) == cfg
+
+
+def test_initial_probe_finds_the_box_corners_where_b_is_low_and_feeds_the_initial_term() -> None:
+    import torch
+
+    from abfcert.learn.adversarial import (
+        _probe_initial,
+        _rank,
+        initial_surface_points,
+        prepare_data,
+    )
+
+    pre = presets.toy(seed=1, system="dynamic5")
+    inst = pre.instance
+    cfg = replace(pre.barrier, initial_weight=5.0, initial_margin=0.3, initial_probe=200)
+    assert BarrierConfig.from_json(cfg.to_json()) == cfg
+    for k in ("initial_weight", "initial_margin", "initial_probe"):
+        assert k in cfg.to_json() and k not in pre.barrier.to_json()
+
+    # the initial term's states are the initial anchors (uniform and surface), observed
+    block = dynamic_linear_controller()
+    ts = prepare_data(cfg, inst, block, np.random.default_rng(0))[0]
+    assert ts.initial is not None and ts.initial.shape[0] == cfg.anchors
+    assert prepare_data(pre.barrier, inst, block, np.random.default_rng(0))[0].initial is None
+
+    class Tilted(torch.nn.Module):
+        """B = 0.5 + d_e: lowest on the initial box's d_e = −1 face (−0.5 there)."""
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return 0.5 + x[..., 0]
+
+    got, wrong = _probe_initial(Tilted(), inst, cfg, 0)
+    pts = initial_surface_points(inst, 200, cfg.seed, 0x9B00)
+    b = 0.5 + pts[:, 0]
+    assert wrong == int((b < 0).sum()) >= 16  # 16 of the 32 vertices lie on d_e = −1
+    assert got.shape[0] == int((b < 0.3).sum())
+    assert np.all(np.diff(0.5 + got[:, 0]) >= 0)  # worst first
+    assert not np.array_equal(got, _probe_initial(Tilted(), inst, cfg, 1)[0])  # fresh each round
+    assert _rank({"verdict_value": 0.1, "boundary": 10, "initial_wrong": 3})[0] == 3
+
+
+@pytest.mark.slow
+def test_the_rounds_probe_the_initial_box_and_keep_what_they_find(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    pre = presets.toy(seed=1, system="dynamic5")
+    cfg = replace(
+        pre.barrier,
+        max_rounds=1,
+        patience=5,
+        trajectories=0,
+        initial_weight=5.0,
+        initial_margin=0.5,
+        initial_probe=300,
+    )
+    run = RunFolder(tmp_path / "run")
+    kw = {"instance": pre.instance, "show_progress": False, "final_check": False}
+    res = run_barrier(cfg, dynamic_linear_controller(), run, **kw)  # type: ignore[arg-type]
+    first = res.rounds[0]
+    assert first["loss"]["initial"] >= 0 and 0 <= first["loss"]["initial_inside"] <= 1
+    assert 0 <= first["initial_wrong"] <= 332 and "added_initial" in first
+    grown = run.load_arrays("data_round_000.npz")["initial"]
+    assert grown.shape[0] == cfg.anchors + first["added_initial"]
+    assert run.load_arrays("data.npz")["initial"].shape[0] == cfg.anchors
