@@ -43,8 +43,8 @@ import numpy as np
 from abfcert.errors import InputError
 from abfcert.learn import candidate as cbuild
 from abfcert.learn.barrier import (
+    AnchorLoss,
     BandLoss,
-    InitialLoss,
     LossWeights,
     TrainingSet,
     make_net,
@@ -131,6 +131,12 @@ class BarrierConfig:
     # in float: those with B < m_i join the initial states, worst first; the points with B < 0
     # count first in the choice of the round (the check would prove such a failure)
     initial_probe: int = 0
+    # the same for the unsafe boxes (B ≤ −m_o): their anchors get a term of their own, and
+    # each round's probe (uniform in the boxes, half of it on their inner faces |d_e| = d_u)
+    # adds the points with B > −m_o; those with B ≥ 0 rank the round with the initial ones
+    unsafe_weight: float = 0.0
+    unsafe_margin: float = 0.2
+    unsafe_probe: int = 0
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -143,13 +149,19 @@ class BarrierConfig:
         if self.refine_sample == 0:
             for k in ("refine_sample", "refine_leaves"):
                 d.pop(k)
-        for k in ("worst_signs", "initial_surface", "initial_surface_rollouts", "initial_probe"):
-            # every earlier record stays as it was
+        for k in (
+            "worst_signs",
+            "initial_surface",
+            "initial_surface_rollouts",
+            "initial_probe",
+            "unsafe_probe",
+        ):  # every earlier record stays as it was
             if getattr(self, k) == 0:
                 d.pop(k)
-        if self.initial_weight == 0:
-            for k in ("initial_weight", "initial_margin"):
-                d.pop(k)
+        for side in ("initial", "unsafe"):
+            if getattr(self, f"{side}_weight") == 0:
+                for k in (f"{side}_weight", f"{side}_margin"):
+                    d.pop(k)
         return d
 
     def partial_fields_used(self) -> bool:
@@ -305,6 +317,7 @@ def prepare_data(
         np.concatenate([xu, faces, boxes]),
         instance.dt,
         initial=instance.observe(init) if cfg.initial_weight else None,
+        unsafe_boxes=boxes if cfg.unsafe_weight else None,
     )
     holdout, holdout_failed = holdout_states(rng, instance, pol, cfg.safe)
     recorded = xs
@@ -470,6 +483,7 @@ def run_barrier(
             arr["unsafe"],
             float(arr["dt"]),
             initial=arr.get("initial"),
+            unsafe_boxes=arr.get("unsafe_boxes"),
         )
         holdout = arr["holdout"]
         recorded = arr["recorded"] if "recorded" in arr else arr["safe"]
@@ -498,8 +512,9 @@ def run_barrier(
         }
         if instance.hidden:
             arrays["recorded"] = recorded
-        if ts.initial is not None:
-            arrays["initial"] = ts.initial
+        for key in ("initial", "unsafe_boxes"):
+            if getattr(ts, key) is not None:
+                arrays[key] = getattr(ts, key)
         run.save_arrays("data.npz", **arrays)
     stages["sampling"] = round(time.perf_counter() - t, 2)
     synth = Synthesizer(instance, recorded)
@@ -524,6 +539,7 @@ def run_barrier(
                 arr.get("boundary"),
                 arr.get("boundary_successors"),
                 initial=arr.get("initial", ts.initial),
+                unsafe_boxes=arr.get("unsafe_boxes", ts.unsafe_boxes),
             )
     if source is not None:
         successors_of = source.successors
@@ -550,8 +566,9 @@ def run_barrier(
         else None
     )
     initial_loss = (
-        InitialLoss(cfg.initial_weight, cfg.initial_margin) if cfg.initial_weight else None
+        AnchorLoss(cfg.initial_weight, cfg.initial_margin) if cfg.initial_weight else None
     )
+    unsafe_loss = AnchorLoss(cfg.unsafe_weight, cfg.unsafe_margin) if cfg.unsafe_weight else None
     prov = {
         "command": command,
         "seeds": {"barrier": cfg.seed},
@@ -606,6 +623,7 @@ def run_barrier(
                 seed=cfg.seed + r,
                 band=band_loss,
                 initial=initial_loss,
+                unsafe_boxes=unsafe_loss,
             )
             t1 = time.perf_counter()
             bblock = barrier_block(net, instance.dims)
@@ -644,6 +662,9 @@ def run_barrier(
             probed = np.empty((0, instance.lo.size))
             if cfg.initial_probe:
                 probed, entry["initial_wrong"] = _probe_initial(net, instance, cfg, r)
+            probed_u = np.empty((0, instance.lo.size))
+            if cfg.unsafe_probe:
+                probed_u, entry["unsafe_wrong"] = _probe_unsafe(net, instance, cfg, r)
             violations = q.uncertified + entry["sign_failures"]
             if best_unc is None or violations < best_unc:
                 best_unc, stale = violations, 0
@@ -674,11 +695,14 @@ def run_barrier(
                     bnd,
                     successors_of(synth.full(bnd), cfg.lie_over_hidden) if bnd.shape[0] else None,
                     probed,
+                    probed_u,
                 )
                 entry["added_initial"] = int(probed.shape[0])
+                entry["added_unsafe_boxes"] = int(probed_u.shape[0])
                 arrays = {"safe": ts.safe, "successors": ts.successors, "unsafe": ts.unsafe}
-                if ts.initial is not None:
-                    arrays["initial"] = ts.initial
+                for key in ("initial", "unsafe_boxes"):
+                    if getattr(ts, key) is not None:
+                        arrays[key] = getattr(ts, key)
                 if ts.boundary is not None and ts.boundary_successors is not None:
                     arrays |= {
                         "boundary": ts.boundary,
@@ -802,6 +826,26 @@ def _probe_initial(
     return x[low], int((b < 0).sum())
 
 
+def _probe_unsafe(
+    net: Any, instance: Instance, cfg: BarrierConfig, r: int
+) -> tuple[np.ndarray, int]:
+    """Round ``r``'s probe of the unsafe boxes (``cfg.unsafe_probe`` fresh points, half of
+    them on the inner faces |d_e| = d_u, a stream of their own): the points where float
+    B > −m_o, worst first (at most ``cfg.max_counterexamples``), and how many have B ≥ 0."""
+    import torch
+
+    rng = np.random.default_rng((cfg.seed, 0xB0C5 + r))
+    x = _unsafe_box_points(rng, instance, cfg.unsafe_probe)
+    j = instance.dims.index("d_e")
+    face = rng.random(x.shape[0]) < 0.5
+    x[face, j] = np.sign(x[face, j]) * instance.unsafe_d
+    with torch.no_grad():
+        b = net(torch.tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
+    high = np.argsort(-b, kind="stable")
+    high = high[b[high] > -cfg.unsafe_margin][: cfg.max_counterexamples]
+    return x[high], int((b >= 0).sum())
+
+
 def _rank(e: dict[str, Any]) -> tuple[int, float]:
     """The quick check's largest per-class ε plus the share of sign failures (prescribed-sign
     cells not proved without refinement); smaller is better. Refinement in the final check
@@ -809,11 +853,12 @@ def _rank(e: dict[str, Any]) -> tuple[int, float]:
     prescribed-sign cells where float B has the wrong sign at a point (``sign_wrong``), which
     no refinement settles: the check proves such a failure and rejects the candidate whatever
     its ε (in 5-D they fall over many rounds while the estimated ε rises); with
-    ``initial_probe``, the probe's points of the initial box where float B < 0 with them (the
-    cells' centres and random points rarely meet the box's corners)."""
+    ``initial_probe`` and ``unsafe_probe``, the probes' points where float B has the wrong
+    sign with them (the cells' centres and random points rarely meet the box's corners)."""
     vv = e["verdict_value"]
     share = e.get("sign_failures", 0) / max(1, e["boundary"])
-    wrong = int(sum(e.get("sign_wrong", ()))) + int(e.get("initial_wrong", 0))
+    wrong = int(sum(e.get("sign_wrong", ())))
+    wrong += int(e.get("initial_wrong", 0)) + int(e.get("unsafe_wrong", 0))
     return wrong, (1.0 if vv is None else float(vv)) + share
 
 

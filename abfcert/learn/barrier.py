@@ -34,7 +34,9 @@ adversarial loop's probes) a term of their own, ``w_i mean_i φ(m_i − B(x_i))`
 their own: among the safe states they are a few thousand of tens of thousands, and the rounds'
 counterexamples, which outnumber them more each round, trade them away (measured in 5-D: the
 initial box's corners fall out of {B ≥ 0} from the third round on, and the check then proves
-the candidate rejected whatever its ε).
+the candidate rejected whatever its ε). Likewise (``unsafe_boxes`` states, points of the
+unsafe boxes) ``w_o mean_o φ(m_o + B(x_o))``: held inside, the initial box pushes {B ≥ 0}
+out until the rounds trade the unsafe boxes' inner faces away instead.
 """
 
 from __future__ import annotations
@@ -89,8 +91,8 @@ class BandLoss:
 
 
 @dataclass(frozen=True)
-class InitialLoss:
-    """The initial states' term (see above): weight ``w_i``, margin ``m_i``."""
+class AnchorLoss:
+    """The initial or unsafe-box states' term (see above): weight ``w``, margin ``m``."""
 
     weight: float
     margin: float = 0.2
@@ -110,6 +112,7 @@ class TrainingSet:
     band: np.ndarray | None = None  # states charged the Lie term near {B = 0} (see above)
     band_successors: np.ndarray | None = None
     initial: np.ndarray | None = None  # states charged the initial term (see above)
+    unsafe_boxes: np.ndarray | None = None  # states charged the unsafe boxes' term
 
     def add(
         self,
@@ -119,6 +122,7 @@ class TrainingSet:
         boundary: np.ndarray | None = None,
         boundary_successors: np.ndarray | None = None,
         initial: np.ndarray | None = None,
+        unsafe_boxes: np.ndarray | None = None,
     ) -> TrainingSet:
         b, bs = self.boundary, self.boundary_successors
         if boundary is not None and boundary.shape[0]:
@@ -135,6 +139,7 @@ class TrainingSet:
             self.band,
             self.band_successors,
             _cat(self.initial, initial),
+            _cat(self.unsafe_boxes, unsafe_boxes),
         )
 
 
@@ -172,14 +177,21 @@ def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]
         terms["band_lie"] = (
             bl.weight * (near * relu(bl.margin - lie_n)).sum() / near.sum().clamp(min=1.0)
         )
-    if "initial" in data:
-        il: InitialLoss = data["initial_loss"]
-        terms["initial"] = il.weight * relu(il.margin - net(data["initial"])).mean()
+    for key, sign in ANCHOR_SIGNS:
+        if key in data:
+            al: AnchorLoss = data[key + "_loss"]
+            terms[key] = al.weight * relu(al.margin - sign * net(data[key])).mean()
     return terms
 
 
+ANCHOR_SIGNS = (("initial", 1.0), ("unsafe_boxes", -1.0))  # the sign B must have there
+
+
 def to_tensors(
-    ts: TrainingSet, band: BandLoss | None = None, initial: InitialLoss | None = None
+    ts: TrainingSet,
+    band: BandLoss | None = None,
+    initial: AnchorLoss | None = None,
+    unsafe_boxes: AnchorLoss | None = None,
 ) -> dict[str, Any]:
     import torch
 
@@ -198,14 +210,21 @@ def to_tensors(
         out["band"] = torch.tensor(ts.band, dtype=torch.float32)
         out["band_successors"] = torch.tensor(ts.band_successors, dtype=torch.float32)
         out["band_loss"] = band
-    if initial is not None and ts.initial is not None and ts.initial.shape[0]:
-        out["initial"] = torch.tensor(ts.initial, dtype=torch.float32)
-        out["initial_loss"] = initial
+    for key, loss in (("initial", initial), ("unsafe_boxes", unsafe_boxes)):
+        x = getattr(ts, key)
+        if loss is not None and x is not None and x.shape[0]:
+            out[key] = torch.tensor(x, dtype=torch.float32)
+            out[key + "_loss"] = loss
     return out
 
 
 def _take(
-    data: dict[str, Any], i_s: Any, i_u: Any, i_b: Any = None, i_n: Any = None, i_i: Any = None
+    data: dict[str, Any],
+    i_s: Any,
+    i_u: Any,
+    i_b: Any = None,
+    i_n: Any = None,
+    i_a: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     out = {
         "safe": data["safe"][i_s],
@@ -220,9 +239,9 @@ def _take(
         out["band"] = data["band"][i_n]
         out["band_successors"] = data["band_successors"][i_n]
         out["band_loss"] = data["band_loss"]
-    if i_i is not None:
-        out["initial"] = data["initial"][i_i]
-        out["initial_loss"] = data["initial_loss"]
+    for key, idx in (i_a or {}).items():
+        out[key] = data[key][idx]
+        out[key + "_loss"] = data[key + "_loss"]
     return out
 
 
@@ -237,14 +256,15 @@ def train(
     seed: int = 0,
     on_step: Any = None,
     band: BandLoss | None = None,
-    initial: InitialLoss | None = None,
+    initial: AnchorLoss | None = None,
+    unsafe_boxes: AnchorLoss | None = None,
 ) -> dict[str, float]:
     """Adam on loss (5) over random mini-batches of ``batch`` safe and ``batch`` unsafe states
     (the full set when smaller); warm start: ``net`` continues from its weights."""
     import torch
 
     torch.set_num_threads(1)
-    data = to_tensors(ts, band, initial)
+    data = to_tensors(ts, band, initial, unsafe_boxes)
     gen = torch.Generator().manual_seed(seed)
     n_s, n_u = data["safe"].shape[0], data["unsafe"].shape[0]
     opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -267,12 +287,13 @@ def train(
             i_n = pool_n[
                 torch.randint(pool_n.numel(), (min(batch, pool_n.numel()),), generator=gen)
             ]
-        i_i = None
-        if "initial" in data:
-            n_i = data["initial"].shape[0]
-            i_i = torch.randint(n_i, (min(batch, n_i),), generator=gen)
+        i_a = {}
+        for key, _ in ANCHOR_SIGNS:
+            if key in data:
+                n_a = data[key].shape[0]
+                i_a[key] = torch.randint(n_a, (min(batch, n_a),), generator=gen)
         opt.zero_grad()
-        terms = loss_terms(net, _take(data, i_s, i_u, i_b, i_n, i_i), w)
+        terms = loss_terms(net, _take(data, i_s, i_u, i_b, i_n, i_a), w)
         total = sum(terms.values())
         total.backward()  # type: ignore[union-attr]
         opt.step()
@@ -286,4 +307,6 @@ def train(
         last["unsafe_outside"] = float((net(data["unsafe"]) < 0).float().mean())
         if "initial" in data:
             last["initial_inside"] = float((net(data["initial"]) >= 0).float().mean())
+        if "unsafe_boxes" in data:
+            last["unsafe_boxes_outside"] = float((net(data["unsafe_boxes"]) < 0).float().mean())
     return last

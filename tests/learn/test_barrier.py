@@ -10,8 +10,8 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from abfcert.learn.barrier import (  # noqa: E402
+    AnchorLoss,
     BandLoss,
-    InitialLoss,
     LossWeights,
     TrainingSet,
     loss_terms,
@@ -127,13 +127,18 @@ def test_initial_term_charges_the_initial_states_with_its_own_weight_and_margin(
     init = np.array([[0.0, 0.0, 30.0], [0.1, 0.0, 30.0], [1.2, 0.0, 30.0]])
     ts = replace(TrainingSet(safe, succ, unsafe, 0.01), initial=init)
     w = LossWeights(l2=0.0)
-    t = loss_terms(net, to_tensors(ts, initial=InitialLoss(weight=4.0, margin=0.5)), w)
+    t = loss_terms(net, to_tensors(ts, initial=AnchorLoss(weight=4.0, margin=0.5)), w)
     assert float(t["initial"]) == pytest.approx(4.0 * 0.7 / 3, abs=1e-6)
-    assert "initial" not in loss_terms(net, to_tensors(ts), w)  # off without an InitialLoss
+    assert "initial" not in loss_terms(net, to_tensors(ts), w)  # off without an AnchorLoss
     # kept, and grown, by the rounds' additions
     more = ts.add(np.zeros((2, 3)), np.zeros((2, 2, 3)), np.ones((2, 3)), initial=init[:1])
     assert more.initial is not None and more.initial.shape[0] == 4
     assert ts.add(np.zeros((2, 3)), np.zeros((2, 2, 3)), np.ones((2, 3))).initial is init
+    # the unsafe boxes' term: B = −1, 0.5 against m_o = 0.25 → φ(0.25 − 1) = 0, φ(0.75)
+    boxes = replace(ts, unsafe_boxes=np.array([[2.0, 0.0, 30.0], [0.5, 0.0, 30.0]]))
+    t = loss_terms(net, to_tensors(boxes, unsafe_boxes=AnchorLoss(2.0, 0.25)), w)
+    assert float(t["unsafe_boxes"]) == pytest.approx(2.0 * 0.75 / 2, abs=1e-6)
+    assert "initial" not in t
 
 
 def test_initial_term_holds_initial_states_the_other_data_outvote() -> None:
@@ -149,7 +154,7 @@ def test_initial_term_holds_initial_states_the_other_data_outvote() -> None:
     x = torch.tensor(init, dtype=torch.float32)
     net_a, net_b = make_net(LO, HI, hidden=32), make_net(LO, HI, hidden=32)
     a = train(net_a, plain, LossWeights(), 400, lr=1e-2, batch=512)
-    b = train(net_b, held, LossWeights(), 400, lr=1e-2, batch=512, initial=InitialLoss(20.0))
+    b = train(net_b, held, LossWeights(), 400, lr=1e-2, batch=512, initial=AnchorLoss(20.0))
     with torch.no_grad():
         assert float((net_a(x) >= 0).float().mean()) < 0.5  # given up without the term
         inside = float((net_b(x) >= 0).float().mean())

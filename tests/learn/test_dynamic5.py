@@ -192,6 +192,9 @@ def test_the_rounds_probe_the_initial_box_and_keep_what_they_find(tmp_path) -> N
         initial_weight=5.0,
         initial_margin=0.5,
         initial_probe=300,
+        unsafe_weight=5.0,
+        unsafe_margin=0.5,
+        unsafe_probe=300,
     )
     run = RunFolder(tmp_path / "run")
     kw = {"instance": pre.instance, "show_progress": False, "final_check": False}
@@ -202,3 +205,37 @@ def test_the_rounds_probe_the_initial_box_and_keep_what_they_find(tmp_path) -> N
     grown = run.load_arrays("data_round_000.npz")["initial"]
     assert grown.shape[0] == cfg.anchors + first["added_initial"]
     assert run.load_arrays("data.npz")["initial"].shape[0] == cfg.anchors
+    assert first["loss"]["unsafe_boxes"] >= 0 and 0 <= first["unsafe_wrong"] <= 300
+    boxes = run.load_arrays("data_round_000.npz")["unsafe_boxes"]
+    assert boxes.shape[0] == cfg.anchors + first["added_unsafe_boxes"]
+    assert (np.abs(boxes[:, 0]) >= pre.instance.unsafe_d).all()
+
+
+def test_unsafe_probe_finds_the_inner_faces_where_b_is_high() -> None:
+    import torch
+
+    from abfcert.learn.adversarial import _probe_unsafe, _rank
+
+    pre = presets.toy(seed=1, system="dynamic5")
+    inst = pre.instance
+    cfg = replace(pre.barrier, unsafe_weight=5.0, unsafe_margin=0.3, unsafe_probe=400)
+    assert BarrierConfig.from_json(cfg.to_json()) == cfg
+    for k in ("unsafe_weight", "unsafe_margin", "unsafe_probe"):
+        assert k in cfg.to_json() and k not in pre.barrier.to_json()
+
+    class Wide(torch.nn.Module):
+        """B = 2.6 − |d_e|: ≥ 0 on the unsafe boxes' strips 2.5 ≤ |d_e| ≤ 2.6."""
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return 2.6 - x[..., 0].abs()
+
+    got, wrong = _probe_unsafe(Wide(), inst, cfg, 0)
+    b = 2.6 - np.abs(got[:, 0])
+    assert (np.abs(got[:, 0]) >= inst.unsafe_d).all() and (b > -0.3).all()
+    assert np.all(np.diff(b) <= 0)  # worst first
+    on_face = np.abs(got[:, 0]) == inst.unsafe_d
+    assert 150 <= on_face.sum() <= 250 and wrong >= on_face.sum()  # half on the inner faces
+    assert (got[:, 0] > 0).any() and (got[:, 0] < 0).any()  # both boxes
+    assert (
+        _rank({"verdict_value": 0.1, "boundary": 10, "unsafe_wrong": 2, "initial_wrong": 1})[0] == 3
+    )
