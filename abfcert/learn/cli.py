@@ -35,9 +35,14 @@ def _command() -> str:
     ctx = click.get_current_context()
     words = ["abfcert", *ctx.command_path.split()[1:]]
     for k, v in ctx.params.items():
-        if v is None or v is False:
+        if v is None or v is False or v == ():
             continue
         flag = "--" + k.replace("_", "-").replace("policy-path", "policy")
+        flag = flag.replace("--overrides", "--set")
+        if isinstance(v, tuple):
+            for item in v:
+                words += [flag, shlex.quote(str(item))]
+            continue
         words += [flag] if v is True else [flag, shlex.quote(str(v))]
     return " ".join(words)
 
@@ -123,8 +128,10 @@ def _barrier_stage(
     system: str = "kinematic",
     hold: float | None = None,
     precision: str | None = None,
+    overrides: tuple[str, ...] = (),
 ) -> None:
     from abfcert.learn.adversarial import run_barrier
+    from abfcert.learn.overrides import apply_overrides
     from abfcert.learn.progress import say
     from abfcert.learn.runfolder import RunFolder
 
@@ -137,6 +144,7 @@ def _barrier_stage(
     if hold is not None or precision is not None:
         _deployable(block, precision)
         cfg = replace(cfg, hold_dt=hold, precision=precision)
+    cfg = apply_overrides(cfg, overrides)
     source = None
     if block.get("kind") == "external":  # nothing to bound: the sampled mode throughout
         from abfcert.learn import presets
@@ -500,6 +508,14 @@ def train_mpc_cmd(system: str, output: str, horizon: int, dt: float) -> None:
     help="the arithmetic the policy network executes in (float32: as torch runs it; "
     "the checker encloses its rounding) [default: the exact network]",
 )
+@click.option(
+    "--set",
+    "overrides",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="override one of the preset's barrier settings (a field of BarrierConfig, or "
+    "safe.X / weights.X); repeatable, applied in order",
+)
 @click.option("--toy", is_flag=True, hidden=True, help="toy sizes (tests, smoke runs)")
 def train_barrier_cmd(
     system: str,
@@ -514,6 +530,7 @@ def train_barrier_cmd(
     no_speed_check: bool,
     hold: float | None,
     precision: str | None,
+    overrides: tuple[str, ...],
     toy: bool,
 ) -> None:
     """Stages 2–5: safe/unsafe data, barrier (loss 5), adversarial rounds, final check."""
@@ -535,6 +552,7 @@ def train_barrier_cmd(
         system=sysname,
         hold=hold,
         precision=precision,
+        overrides=overrides,
     )
 
 
