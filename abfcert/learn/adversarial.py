@@ -43,6 +43,7 @@ import numpy as np
 from abfcert.errors import InputError
 from abfcert.learn import candidate as cbuild
 from abfcert.learn.barrier import (
+    ANCHOR_KEYS,
     AnchorLoss,
     BandLoss,
     LossWeights,
@@ -137,6 +138,12 @@ class BarrierConfig:
     unsafe_weight: float = 0.0
     unsafe_margin: float = 0.2
     unsafe_probe: int = 0
+    # and for the domain's faces (the enclosure rule B < 0 on ∂D): the face anchors' term and
+    # a probe of uniform points on ∂D; held in on the initial box and off the unsafe boxes, the
+    # rounds otherwise trade a few cells of ∂D away (measured: 36 proven enclosure failures)
+    face_weight: float = 0.0
+    face_margin: float = 0.2
+    face_probe: int = 0
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -155,10 +162,11 @@ class BarrierConfig:
             "initial_surface_rollouts",
             "initial_probe",
             "unsafe_probe",
+            "face_probe",
         ):  # every earlier record stays as it was
             if getattr(self, k) == 0:
                 d.pop(k)
-        for side in ("initial", "unsafe"):
+        for side in ("initial", "unsafe", "face"):
             if getattr(self, f"{side}_weight") == 0:
                 for k in (f"{side}_weight", f"{side}_margin"):
                     d.pop(k)
@@ -318,6 +326,7 @@ def prepare_data(
         instance.dt,
         initial=instance.observe(init) if cfg.initial_weight else None,
         unsafe_boxes=boxes if cfg.unsafe_weight else None,
+        faces=faces if cfg.face_weight else None,
     )
     holdout, holdout_failed = holdout_states(rng, instance, pol, cfg.safe)
     recorded = xs
@@ -484,6 +493,7 @@ def run_barrier(
             float(arr["dt"]),
             initial=arr.get("initial"),
             unsafe_boxes=arr.get("unsafe_boxes"),
+            faces=arr.get("faces"),
         )
         holdout = arr["holdout"]
         recorded = arr["recorded"] if "recorded" in arr else arr["safe"]
@@ -512,7 +522,7 @@ def run_barrier(
         }
         if instance.hidden:
             arrays["recorded"] = recorded
-        for key in ("initial", "unsafe_boxes"):
+        for key in ANCHOR_KEYS:
             if getattr(ts, key) is not None:
                 arrays[key] = getattr(ts, key)
         run.save_arrays("data.npz", **arrays)
@@ -540,6 +550,7 @@ def run_barrier(
                 arr.get("boundary_successors"),
                 initial=arr.get("initial", ts.initial),
                 unsafe_boxes=arr.get("unsafe_boxes", ts.unsafe_boxes),
+                faces=arr.get("faces", ts.faces),
             )
     if source is not None:
         successors_of = source.successors
@@ -569,6 +580,7 @@ def run_barrier(
         AnchorLoss(cfg.initial_weight, cfg.initial_margin) if cfg.initial_weight else None
     )
     unsafe_loss = AnchorLoss(cfg.unsafe_weight, cfg.unsafe_margin) if cfg.unsafe_weight else None
+    face_loss = AnchorLoss(cfg.face_weight, cfg.face_margin) if cfg.face_weight else None
     prov = {
         "command": command,
         "seeds": {"barrier": cfg.seed},
@@ -624,6 +636,7 @@ def run_barrier(
                 band=band_loss,
                 initial=initial_loss,
                 unsafe_boxes=unsafe_loss,
+                faces=face_loss,
             )
             t1 = time.perf_counter()
             bblock = barrier_block(net, instance.dims)
@@ -665,6 +678,9 @@ def run_barrier(
             probed_u = np.empty((0, instance.lo.size))
             if cfg.unsafe_probe:
                 probed_u, entry["unsafe_wrong"] = _probe_unsafe(net, instance, cfg, r)
+            probed_f = np.empty((0, instance.lo.size))
+            if cfg.face_probe:
+                probed_f, entry["face_wrong"] = _probe_faces(net, instance, cfg, r)
             violations = q.uncertified + entry["sign_failures"]
             if best_unc is None or violations < best_unc:
                 best_unc, stale = violations, 0
@@ -696,11 +712,13 @@ def run_barrier(
                     successors_of(synth.full(bnd), cfg.lie_over_hidden) if bnd.shape[0] else None,
                     probed,
                     probed_u,
+                    probed_f,
                 )
                 entry["added_initial"] = int(probed.shape[0])
                 entry["added_unsafe_boxes"] = int(probed_u.shape[0])
+                entry["added_faces"] = int(probed_f.shape[0])
                 arrays = {"safe": ts.safe, "successors": ts.successors, "unsafe": ts.unsafe}
-                for key in ("initial", "unsafe_boxes"):
+                for key in ANCHOR_KEYS:
                     if getattr(ts, key) is not None:
                         arrays[key] = getattr(ts, key)
                 if ts.boundary is not None and ts.boundary_successors is not None:
@@ -810,20 +828,27 @@ def _label(block: dict[str, Any]) -> str:
     return str(block.get("name", "analytic")).split(" ")[0][:100]
 
 
+def _worst(net: Any, x: np.ndarray, sign: float, margin: float, cap: int) -> tuple[np.ndarray, int]:
+    """The rows of ``x`` where float ``sign·B < margin``, worst first (at most ``cap``), and
+    how many have the wrong sign (B < 0 where it must be ≥ 0; B ≥ 0 where it must be < 0)."""
+    import torch
+
+    with torch.no_grad():
+        b = sign * net(torch.tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
+    order = np.argsort(b, kind="stable")
+    order = order[b[order] < margin][:cap]
+    wrong = int((b < 0).sum()) if sign > 0 else int((b <= 0).sum())
+    return x[order], wrong
+
+
 def _probe_initial(
     net: Any, instance: Instance, cfg: BarrierConfig, r: int
 ) -> tuple[np.ndarray, int]:
     """Round ``r``'s probe of the initial box (its vertices and ``cfg.initial_probe`` fresh
     surface points, a stream of their own): the observations where float B < m_i, worst
     first (at most ``cfg.max_counterexamples``), and how many have B < 0."""
-    import torch
-
     x = instance.observe(initial_surface_points(instance, cfg.initial_probe, cfg.seed, 0x9B00 + r))
-    with torch.no_grad():
-        b = net(torch.tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
-    low = np.argsort(b, kind="stable")
-    low = low[b[low] < cfg.initial_margin][: cfg.max_counterexamples]
-    return x[low], int((b < 0).sum())
+    return _worst(net, x, 1.0, cfg.initial_margin, cfg.max_counterexamples)
 
 
 def _probe_unsafe(
@@ -832,18 +857,22 @@ def _probe_unsafe(
     """Round ``r``'s probe of the unsafe boxes (``cfg.unsafe_probe`` fresh points, half of
     them on the inner faces |d_e| = d_u, a stream of their own): the points where float
     B > −m_o, worst first (at most ``cfg.max_counterexamples``), and how many have B ≥ 0."""
-    import torch
-
     rng = np.random.default_rng((cfg.seed, 0xB0C5 + r))
     x = _unsafe_box_points(rng, instance, cfg.unsafe_probe)
     j = instance.dims.index("d_e")
     face = rng.random(x.shape[0]) < 0.5
     x[face, j] = np.sign(x[face, j]) * instance.unsafe_d
-    with torch.no_grad():
-        b = net(torch.tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
-    high = np.argsort(-b, kind="stable")
-    high = high[b[high] > -cfg.unsafe_margin][: cfg.max_counterexamples]
-    return x[high], int((b >= 0).sum())
+    return _worst(net, x, -1.0, cfg.unsafe_margin, cfg.max_counterexamples)
+
+
+def _probe_faces(
+    net: Any, instance: Instance, cfg: BarrierConfig, r: int
+) -> tuple[np.ndarray, int]:
+    """Round ``r``'s probe of the domain's faces (``cfg.face_probe`` fresh uniform points on
+    ∂D, a stream of their own): the points where float B > −m_f, worst first (at most
+    ``cfg.max_counterexamples``), and how many have B ≥ 0 (the enclosure rule's failures)."""
+    x = _face_points(np.random.default_rng((cfg.seed, 0xFACE + r)), instance, cfg.face_probe)
+    return _worst(net, x, -1.0, cfg.face_margin, cfg.max_counterexamples)
 
 
 def _rank(e: dict[str, Any]) -> tuple[int, float]:
@@ -853,12 +882,12 @@ def _rank(e: dict[str, Any]) -> tuple[int, float]:
     prescribed-sign cells where float B has the wrong sign at a point (``sign_wrong``), which
     no refinement settles: the check proves such a failure and rejects the candidate whatever
     its ε (in 5-D they fall over many rounds while the estimated ε rises); with
-    ``initial_probe`` and ``unsafe_probe``, the probes' points where float B has the wrong
+    ``initial_probe``, ``unsafe_probe`` and ``face_probe``, the probes' points where float B has the wrong
     sign with them (the cells' centres and random points rarely meet the box's corners)."""
     vv = e["verdict_value"]
     share = e.get("sign_failures", 0) / max(1, e["boundary"])
     wrong = int(sum(e.get("sign_wrong", ())))
-    wrong += int(e.get("initial_wrong", 0)) + int(e.get("unsafe_wrong", 0))
+    wrong += sum(int(e.get(f"{k}_wrong", 0)) for k in ("initial", "unsafe", "face"))
     return wrong, (1.0 if vv is None else float(vv)) + share
 
 

@@ -36,7 +36,8 @@ counterexamples, which outnumber them more each round, trade them away (measured
 initial box's corners fall out of {B ≥ 0} from the third round on, and the check then proves
 the candidate rejected whatever its ε). Likewise (``unsafe_boxes`` states, points of the
 unsafe boxes) ``w_o mean_o φ(m_o + B(x_o))``: held inside, the initial box pushes {B ≥ 0}
-out until the rounds trade the unsafe boxes' inner faces away instead.
+out until the rounds trade the unsafe boxes' inner faces away instead; and (``faces``, points
+of ∂D) ``w_f mean_f φ(m_f + B(x_f))``, the enclosure rule's anchors, for the same reason.
 """
 
 from __future__ import annotations
@@ -113,6 +114,7 @@ class TrainingSet:
     band_successors: np.ndarray | None = None
     initial: np.ndarray | None = None  # states charged the initial term (see above)
     unsafe_boxes: np.ndarray | None = None  # states charged the unsafe boxes' term
+    faces: np.ndarray | None = None  # states of ∂D charged the faces' term
 
     def add(
         self,
@@ -123,6 +125,7 @@ class TrainingSet:
         boundary_successors: np.ndarray | None = None,
         initial: np.ndarray | None = None,
         unsafe_boxes: np.ndarray | None = None,
+        faces: np.ndarray | None = None,
     ) -> TrainingSet:
         b, bs = self.boundary, self.boundary_successors
         if boundary is not None and boundary.shape[0]:
@@ -140,6 +143,7 @@ class TrainingSet:
             self.band_successors,
             _cat(self.initial, initial),
             _cat(self.unsafe_boxes, unsafe_boxes),
+            _cat(self.faces, faces),
         )
 
 
@@ -184,7 +188,8 @@ def loss_terms(net: Any, data: dict[str, Any], w: LossWeights) -> dict[str, Any]
     return terms
 
 
-ANCHOR_SIGNS = (("initial", 1.0), ("unsafe_boxes", -1.0))  # the sign B must have there
+ANCHOR_SIGNS = (("initial", 1.0), ("unsafe_boxes", -1.0), ("faces", -1.0))  # B's sign there
+ANCHOR_KEYS = tuple(k for k, _ in ANCHOR_SIGNS)
 
 
 def to_tensors(
@@ -192,6 +197,7 @@ def to_tensors(
     band: BandLoss | None = None,
     initial: AnchorLoss | None = None,
     unsafe_boxes: AnchorLoss | None = None,
+    faces: AnchorLoss | None = None,
 ) -> dict[str, Any]:
     import torch
 
@@ -210,7 +216,7 @@ def to_tensors(
         out["band"] = torch.tensor(ts.band, dtype=torch.float32)
         out["band_successors"] = torch.tensor(ts.band_successors, dtype=torch.float32)
         out["band_loss"] = band
-    for key, loss in (("initial", initial), ("unsafe_boxes", unsafe_boxes)):
+    for key, loss in zip(ANCHOR_KEYS, (initial, unsafe_boxes, faces), strict=True):
         x = getattr(ts, key)
         if loss is not None and x is not None and x.shape[0]:
             out[key] = torch.tensor(x, dtype=torch.float32)
@@ -258,13 +264,14 @@ def train(
     band: BandLoss | None = None,
     initial: AnchorLoss | None = None,
     unsafe_boxes: AnchorLoss | None = None,
+    faces: AnchorLoss | None = None,
 ) -> dict[str, float]:
     """Adam on loss (5) over random mini-batches of ``batch`` safe and ``batch`` unsafe states
     (the full set when smaller); warm start: ``net`` continues from its weights."""
     import torch
 
     torch.set_num_threads(1)
-    data = to_tensors(ts, band, initial, unsafe_boxes)
+    data = to_tensors(ts, band, initial, unsafe_boxes, faces)
     gen = torch.Generator().manual_seed(seed)
     n_s, n_u = data["safe"].shape[0], data["unsafe"].shape[0]
     opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -309,4 +316,6 @@ def train(
             last["initial_inside"] = float((net(data["initial"]) >= 0).float().mean())
         if "unsafe_boxes" in data:
             last["unsafe_boxes_outside"] = float((net(data["unsafe_boxes"]) < 0).float().mean())
+        if "faces" in data:
+            last["faces_outside"] = float((net(data["faces"]) < 0).float().mean())
     return last

@@ -195,6 +195,9 @@ def test_the_rounds_probe_the_initial_box_and_keep_what_they_find(tmp_path) -> N
         unsafe_weight=5.0,
         unsafe_margin=0.5,
         unsafe_probe=300,
+        face_weight=5.0,
+        face_margin=0.5,
+        face_probe=300,
     )
     run = RunFolder(tmp_path / "run")
     kw = {"instance": pre.instance, "show_progress": False, "final_check": False}
@@ -209,6 +212,13 @@ def test_the_rounds_probe_the_initial_box_and_keep_what_they_find(tmp_path) -> N
     boxes = run.load_arrays("data_round_000.npz")["unsafe_boxes"]
     assert boxes.shape[0] == cfg.anchors + first["added_unsafe_boxes"]
     assert (np.abs(boxes[:, 0]) >= pre.instance.unsafe_d).all()
+    faces = run.load_arrays("data_round_000.npz")["faces"]
+    assert faces.shape[0] == cfg.anchors + first["added_faces"] and 0 <= first["face_wrong"] <= 300
+    inst = pre.instance
+    on_dd = ((faces == inst.lo) | (faces == inst.hi)).any(axis=1)
+    assert on_dd.all() and first["loss"]["faces"] >= 0
+    assert BarrierConfig.from_json(cfg.to_json()) == cfg and "face_probe" in cfg.to_json()
+    assert "face_weight" not in pre.barrier.to_json()
 
 
 def test_unsafe_probe_finds_the_inner_faces_where_b_is_high() -> None:
