@@ -882,8 +882,9 @@ def _rank(e: dict[str, Any]) -> tuple[int, float]:
     prescribed-sign cells where float B has the wrong sign at a point (``sign_wrong``), which
     no refinement settles: the check proves such a failure and rejects the candidate whatever
     its ε (in 5-D they fall over many rounds while the estimated ε rises); with
-    ``initial_probe``, ``unsafe_probe`` and ``face_probe``, the probes' points where float B has the wrong
-    sign with them (the cells' centres and random points rarely meet the box's corners)."""
+    ``initial_probe``, ``unsafe_probe`` and ``face_probe``, the probes' points where float B
+    has the wrong sign with them (the cells' centres and random points rarely meet the box's
+    corners)."""
     vv = e["verdict_value"]
     share = e.get("sign_failures", 0) / max(1, e["boundary"])
     wrong = int(sum(e.get("sign_wrong", ())))
