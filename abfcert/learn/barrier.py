@@ -93,7 +93,8 @@ class BandLoss:
 
 @dataclass(frozen=True)
 class AnchorLoss:
-    """The initial or unsafe-box states' term (see above): weight ``w``, margin ``m``."""
+    """An anchor set's term (initial box, unsafe boxes or ∂D, see above): weight ``w``, margin
+    ``m``."""
 
     weight: float
     margin: float = 0.2
