@@ -61,6 +61,7 @@ from abfcert.learn.quickcheck import QuickChecker
 from abfcert.learn.rollouts import Policy
 from abfcert.learn.runfolder import RunFolder
 from abfcert.learn.sampling import SafeConfig, holdout_states, safe_states, successors
+from abfcert.learn.sidecheck import side_witnesses
 from abfcert.learn.source import TransitionSource
 from abfcert.learn.synthesis import Synthesizer
 
@@ -144,6 +145,11 @@ class BarrierConfig:
     face_weight: float = 0.0
     face_margin: float = 0.2
     face_probe: int = 0
+    # and each round, the check's own proof of enclosure and separation (sidecheck.py): the
+    # cells it leaves unproved are searched in float (this many uniform points each, the
+    # worst few climbing) and their worst points join the face, unsafe-box and initial
+    # anchors; its unproved cells, which reject a candidate, count first in the round's choice
+    side_check: int = 0
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -163,6 +169,7 @@ class BarrierConfig:
             "initial_probe",
             "unsafe_probe",
             "face_probe",
+            "side_check",
         ):  # every earlier record stays as it was
             if getattr(self, k) == 0:
                 d.pop(k)
@@ -681,6 +688,24 @@ def run_barrier(
             probed_f = np.empty((0, instance.lo.size))
             if cfg.face_probe:
                 probed_f, entry["face_wrong"] = _probe_faces(net, instance, cfg, r)
+            if cfg.side_check:
+                sw = side_witnesses(
+                    data,
+                    net,
+                    points=cfg.side_check,
+                    margins=(cfg.face_margin, cfg.unsafe_margin, cfg.initial_margin),
+                    cap=cfg.max_counterexamples,
+                )
+                entry |= {
+                    "side_unproved": sw.unproved,
+                    "side_proven": sw.enclosure_proven + sw.separation_proven,
+                    "enclosure_unproved": sw.enclosure_unproved,
+                    "separation_unproved": sw.separation_unproved,
+                    "side_seconds": sw.seconds,
+                }
+                probed = np.concatenate([probed, sw.initial])
+                probed_u = np.concatenate([probed_u, sw.unsafe])
+                probed_f = np.concatenate([probed_f, sw.faces])
             violations = q.uncertified + entry["sign_failures"]
             if best_unc is None or violations < best_unc:
                 best_unc, stale = violations, 0
@@ -884,11 +909,13 @@ def _rank(e: dict[str, Any]) -> tuple[int, float]:
     its ε (in 5-D they fall over many rounds while the estimated ε rises); with
     ``initial_probe``, ``unsafe_probe`` and ``face_probe``, the probes' points where float B
     has the wrong sign with them (the cells' centres and random points rarely meet the box's
-    corners)."""
+    corners); with ``side_check``, the cells the check's own side proofs leave unproved
+    (each rejects the candidate)."""
     vv = e["verdict_value"]
     share = e.get("sign_failures", 0) / max(1, e["boundary"])
     wrong = int(sum(e.get("sign_wrong", ())))
     wrong += sum(int(e.get(f"{k}_wrong", 0)) for k in ("initial", "unsafe", "face"))
+    wrong += int(e.get("side_unproved", 0))
     return wrong, (1.0 if vv is None else float(vv)) + share
 
 

@@ -249,3 +249,55 @@ def test_unsafe_probe_finds_the_inner_faces_where_b_is_high() -> None:
     assert (
         _rank({"verdict_value": 0.1, "boundary": 10, "unsafe_wrong": 2, "initial_wrong": 1})[0] == 3
     )
+
+
+def test_the_side_checks_climb_finds_a_cells_worst_float_point() -> None:
+    import torch
+
+    from abfcert.learn.sidecheck import _climb
+
+    class Ridge(torch.nn.Module):
+        """B = 1 − |x − c|² with c = (0.3, ..): its largest value in the cell is at c."""
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            c = torch.tensor([0.3, 0.7, 0.5, 0.2, 0.9], dtype=x.dtype)
+            return 1.0 - ((x - c) ** 2).sum(-1)
+
+    lo, hi = np.zeros((2, 5)), np.ones((2, 5))
+    hi[1] = 0.1  # the second cell does not hold c: its worst point is its corner nearest c
+    got = _climb(Ridge(), lo, hi, -1.0, 64)
+    assert got.shape == (16, 5) and ((got >= lo[0]) & (got <= 1.0)).all()
+    best = got[:8][np.argmax(1 - ((got[:8] - [0.3, 0.7, 0.5, 0.2, 0.9]) ** 2).sum(1))]
+    assert np.abs(best - [0.3, 0.7, 0.5, 0.2, 0.9]).max() < 0.06
+    assert np.allclose(got[8:], 0.1) and (got[8:] <= hi[1]).all()  # pinned to the corner
+    # the initial box's sign: the smallest B, at a far corner
+    low = _climb(Ridge(), lo[:1], np.ones((1, 5)), 1.0, 64)
+    far = 1 - ((low - [0.3, 0.7, 0.5, 0.2, 0.9]) ** 2).sum(1)
+    assert far.min() <= 1 - (0.7**2 + 0.7**2 + 0.5**2 + 0.8**2 + 0.9**2) + 1e-9
+
+
+@pytest.mark.slow
+def test_the_rounds_learn_from_the_checks_own_side_proofs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from abfcert.learn.adversarial import _rank
+
+    pre = presets.toy(seed=1, system="dynamic5")
+    cfg = replace(
+        pre.barrier,
+        max_rounds=1,
+        patience=5,
+        trajectories=0,
+        face_weight=5.0,
+        face_margin=0.5,
+        side_check=32,
+    )
+    run = RunFolder(tmp_path / "run")
+    kw = {"instance": pre.instance, "show_progress": False, "final_check": False}
+    res = run_barrier(cfg, dynamic_linear_controller(), run, **kw)  # type: ignore[arg-type]
+    first = res.rounds[0]
+    assert first["side_unproved"] == first["enclosure_unproved"] + first["separation_unproved"]
+    assert 0 <= first["side_proven"] <= first["side_unproved"] and first["side_seconds"] >= 0
+    faces = run.load_arrays("data_round_000.npz")["faces"]
+    assert faces.shape[0] == cfg.anchors + first["added_faces"]
+    assert BarrierConfig.from_json(cfg.to_json()) == cfg and "side_check" in cfg.to_json()
+    assert "side_check" not in pre.barrier.to_json()
+    assert _rank({"verdict_value": 0.1, "boundary": 10, "side_unproved": 4})[0] == 4

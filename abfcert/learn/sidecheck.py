@@ -1,0 +1,149 @@
+"""The rounds' side-condition check: enclosure (B < 0 on every cell touching ∂D) and
+separation (B < 0 on the unsafe boxes, B ≥ 0 on the initial box) proved on a round's
+candidate exactly as the full check proves them (its own functions, with the leaf budget of
+the shipped check command: ``--side-leaves-per-cell 65536``, certificates/dynamic-5d/README.md),
+and the cells it leaves unproved searched in float for the
+next round's anchors.
+
+A float probe of ∂D or of a box's surface misses what the check sees: a cell touching ∂D must
+have B < 0 on the whole cell, one cell deep, and the check's bounds fail on slivers no uniform
+probe meets. Here each unproved cell gets ``n`` uniform points, the worst few of which climb
+(projected signed-gradient ascent of the wrong-signed B, within the cell) to the cell's worst
+float point. The points where ``sign·B`` is below the anchor margin join the anchors, worst
+first.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+ASCENT_STARTS = 8  # starts per cell that climb
+ASCENT_STEPS = 24
+ASCENT_STEP = 0.05  # of the cell's width, per step
+SIDE_LEAVES = 65_536  # the side proofs' leaf budget per cell, as the shipped check sets it
+
+
+@dataclass(frozen=True)
+class SideWitnesses:
+    """What the side check found on one round's candidate."""
+
+    enclosure_unproved: int  # cells touching ∂D without a proof of B < 0 (proven ones included)
+    enclosure_proven: int  # of them, cells where B ≥ 0 was proved at a point
+    separation_unproved: int  # cells of the unsafe and initial boxes not proved
+    separation_proven: int
+    faces: np.ndarray  # float points for the face anchors (B < −m_f wanted), worst first
+    unsafe: np.ndarray  # for the unsafe-box anchors (B < −m_o)
+    initial: np.ndarray  # for the initial anchors (B ≥ m_i)
+    seconds: float
+
+    @property
+    def unproved(self) -> int:
+        return self.enclosure_unproved + self.separation_unproved
+
+
+def _climb(net: Any, lo: np.ndarray, hi: np.ndarray, sign: float, n: int) -> np.ndarray:
+    """Per cell (rows of lo/hi): ``ASCENT_STARTS`` points that minimise ``sign·B`` in float,
+    from the best of ``n`` uniform points plus the cell's centre; shape (cells·starts, d)."""
+    import torch
+
+    rng = np.random.default_rng(0)  # the cells, not the stream, make the points differ
+    c, d = lo.shape
+    u = rng.random((c, n, d))
+    x = lo[:, None, :] + u * (hi - lo)[:, None, :]
+    x[:, 0] = 0.5 * (lo + hi)
+    with torch.no_grad():
+        v = sign * net(torch.tensor(x.reshape(-1, d), dtype=torch.float32)).numpy()
+    k = min(ASCENT_STARTS, n)
+    top = np.argsort(v.reshape(c, n), axis=1, kind="stable")[:, :k]
+    x = np.take_along_axis(x, top[:, :, None], axis=1)
+    lo_t = torch.tensor(np.repeat(lo, k, axis=0))
+    hi_t = torch.tensor(np.repeat(hi, k, axis=0))
+    step = ASCENT_STEP * (hi_t - lo_t)
+    z = torch.tensor(x.reshape(-1, d))
+    for _ in range(ASCENT_STEPS):
+        z.requires_grad_(True)
+        g = torch.autograd.grad((sign * net(z.float())).sum(), z)[0]
+        with torch.no_grad():
+            z = torch.minimum(torch.maximum(z - step * torch.sign(g), lo_t), hi_t)
+    return z.detach().numpy()  # type: ignore[no-any-return]
+
+
+def _worst(net: Any, x: np.ndarray, sign: float, margin: float, cap: int) -> np.ndarray:
+    """Rows of ``x`` with float ``sign·B < margin``, worst first, at most ``cap``."""
+    import torch
+
+    if not x.shape[0]:
+        return x
+    with torch.no_grad():
+        v = sign * net(torch.tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
+    order = np.argsort(v, kind="stable")
+    return x[order[v[order] < margin][:cap]]
+
+
+def side_witnesses(
+    data: bytes,
+    net: Any,
+    *,
+    points: int,
+    margins: tuple[float, float, float],
+    cap: int,
+) -> SideWitnesses:
+    """Prove the side conditions of candidate ``data`` (its barrier is ``net``) as the check
+    does; ``points`` uniform float points per unproved cell; ``margins`` = (m_f, m_o, m_i)."""
+    from abfcert.check.classify import classify
+    from abfcert.check.enclosure import enclosure_failures
+    from abfcert.check.grid import Grid
+    from abfcert.check.problem import compile_candidate
+    from abfcert.check.separation import check_box
+    from abfcert.check.settings import Settings
+    from abfcert.schema import load_candidate
+
+    t = time.perf_counter()
+    cand = load_candidate(data)
+    p = compile_candidate(cand)
+    grid = Grid.build(cand.domain.lo, cand.domain.hi, cand.grid.cells)
+    s = Settings(workers=1, side_leaves_per_cell=SIDE_LEAVES)
+    m_f, m_o, m_i = margins
+    every = np.arange(grid.n_cells, dtype=np.int64)
+    status, _, _ = classify(p, grid, s, every)
+    touching = every[grid.touches_boundary(every)]
+    bad, upper, proven = [], [], 0
+    for k in range(0, touching.size, 20_000):
+        chunk = touching[k : k + 20_000]
+        f, w, r, _ = enclosure_failures(p, grid, s, chunk, status[chunk])
+        bad.append(f)
+        upper.append(w)
+        proven += int(r.size)
+    cells = np.concatenate(bad)
+    worst_first = cells[np.argsort(-np.concatenate(upper), kind="stable")][:cap]
+    faces = _climb(net, *grid.boxes(worst_first), -1.0, points)
+    found: dict[bool, list[np.ndarray]] = {True: [], False: []}
+    sep_bad = sep_proven = 0
+    for unsafe, group in ((True, cand.unsafe), (False, cand.initial)):
+        for i, box in enumerate(group):
+            r = check_box(p, grid, s, box, i, unsafe=unsafe, status=status)
+            sep_bad += r.failed_cells
+            sep_proven += r.proven
+            if not r.failing:
+                continue
+            lo, hi = (a.copy() for a in grid.boxes(np.asarray(r.failing, dtype=np.int64)))
+            for dim, a, b in zip(box.dims, box.lo, box.hi, strict=True):
+                j = p.dims.index(dim)
+                lo[:, j], hi[:, j] = np.maximum(lo[:, j], a), np.minimum(hi[:, j], b)
+            found[unsafe].append(_climb(net, lo, hi, -1.0 if unsafe else 1.0, points))
+    d = p.n_dims
+    cat = {u: np.concatenate(v) if v else np.empty((0, d)) for u, v in found.items()}
+    return SideWitnesses(
+        enclosure_unproved=int(cells.size),
+        enclosure_proven=proven,
+        separation_unproved=sep_bad,
+        separation_proven=sep_proven,
+        faces=_worst(net, faces, -1.0, m_f, cap),
+        unsafe=_worst(net, cat[True], -1.0, m_o, cap),
+        initial=_worst(net, cat[False], 1.0, m_i, cap),
+        seconds=round(time.perf_counter() - t, 2),
+    )
