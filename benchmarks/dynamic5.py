@@ -14,11 +14,14 @@ dynamic-bicycle barrier stands.
   level where float L_f B > 0 at both extreme κ (is the barrier right, whatever the bounds
   say), and a seeded sample of its boundary cells refined with the default leaf budget:
   the share certified, the seconds per cell, and the full refinement extrapolated from them
-  — once with each refinement split (``all``: 2^d children a level; ``cyclic``: two, the
-  dimensions in turn), the leaves of the cells each certifies counted apart, and the
-  sample's ε (its uncertified cells against those plus its certified cells with a proven
-  zero, as the certificate counts). Also the rules that reject a candidate whatever its ε,
-  proved as the check proves them: enclosure on every cell touching ∂D (cells unproved, and
+  — with the settings of the shipped check command (``CHECK``: cyclic split, κ split, the
+  affine Lie bound, side budget 65,536; certificates/dynamic-5d/README.md), and with
+  ``--compare-splits`` also with the default interval bound under each refinement split
+  (``all``: 2^d children a level; ``cyclic``: two, the dimensions in turn); the leaves of the
+  cells each certifies counted apart, and the sample's ε (its uncertified cells against
+  those plus its certified cells with a proven zero, as the certificate counts). Also the
+  rules that reject a candidate whatever its ε, proved as the check proves them (``CHECK``'s
+  side budget): enclosure on every cell touching ∂D (cells unproved, and
   those where B ≥ 0 is proved at a point, by face) and separation on the unsafe and initial
   boxes; and the shape of {B ≥ 0}: its cells proved inside, and its principal standard
   deviations in base-cell units (a set thinner than a few cells along some axis has almost
@@ -60,6 +63,13 @@ SCALING = {
 }
 """Cells per edge of the base grids, per (variant, dimension)."""
 DRIFT_DEPTH = 2  # refinement levels of the drifting ball (a 5-D split has 32 children)
+CHECK = {
+    "split": "cyclic",
+    "split_disturbances": True,
+    "lie_bound": "affine",
+    "side_leaves_per_cell": 65_536,
+}
+"""The settings of the shipped 5-D check command (certificates/dynamic-5d/README.md)."""
 
 
 def _cases() -> Any:
@@ -227,10 +237,33 @@ def _epsilon(certified: np.ndarray, zero: np.ndarray) -> float | None:
     return bad / den if den else None
 
 
-def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[str, Any]:
+def _refined(p: Any, grid: Any, s: Any, pick: np.ndarray, zero: np.ndarray) -> dict[str, Any]:
+    """Refine the sampled cells with settings ``s``: counts, leaves, ε and seconds."""
+    from abfcert.check.cells import CERTIFIED, UNDECIDED, VIOLATION, refine_cells
+
+    t = time.perf_counter()
+    r = refine_cells(p, grid, s, pick, s.max_leaves_per_cell)
+    ok = r.status == CERTIFIED
+    return {
+        "certified": int(ok.sum()),
+        "violation": int((r.status == VIOLATION).sum()),
+        "undecided": int((r.status == UNDECIDED).sum()),
+        "leaves": int(r.leaves.sum()),
+        "leaves_per_certified_cell_mean": float(r.leaves[ok].mean()) if ok.any() else None,
+        "leaves_per_certified_cell_p90": float(np.percentile(r.leaves[ok], 90))
+        if ok.any()
+        else None,
+        "max_depth": int(r.depth.max()) if r.depth.size else 0,
+        "epsilon": _epsilon(ok, zero),
+        "seconds": round(time.perf_counter() - t, 2),
+    }
+
+
+def candidate(
+    path: Path, sample: int, seed: int = 0, label: str = "", compare_splits: bool = False
+) -> dict[str, Any]:
     from dataclasses import replace
 
-    from abfcert.check.cells import CERTIFIED, UNDECIDED, VIOLATION, refine_cells
     from abfcert.check.classify import classify
     from abfcert.check.grid import Grid
     from abfcert.check.problem import compile_candidate
@@ -266,53 +299,36 @@ def candidate(path: Path, sample: int, seed: int = 0, label: str = "") -> dict[s
     boundary = np.nonzero(status == BOUNDARY)[0]
     pick = np.sort(rng.choice(boundary, size=min(sample, boundary.size), replace=False))
     zero, _ = proven_zeros(p, *grid.boxes(pick))
+    r = _refined(p, grid, replace(s, **CHECK), pick, zero)
+    print(f"shipped check's settings: {r}")
     splits = {}
-    for split in ("all", "cyclic"):
-        s_k = replace(s, split=split)
-        t = time.perf_counter()
-        r_k = refine_cells(p, grid, s_k, pick, s_k.max_leaves_per_cell)
-        t_k = time.perf_counter() - t
-        ok = r_k.status == CERTIFIED
-        splits[split] = {
-            "certified": int(ok.sum()),
-            "violation": int((r_k.status == VIOLATION).sum()),
-            "undecided": int((r_k.status == UNDECIDED).sum()),
-            "leaves": int(r_k.leaves.sum()),
-            "leaves_per_certified_cell_mean": float(r_k.leaves[ok].mean()) if ok.any() else None,
-            "leaves_per_certified_cell_p90": float(np.percentile(r_k.leaves[ok], 90))
-            if ok.any()
-            else None,
-            "max_depth": int(r_k.depth.max()) if r_k.depth.size else 0,
-            "epsilon": _epsilon(ok, zero),
-            "seconds": round(t_k, 2),
-            "extrapolated_refinement_seconds": round(t_k / max(1, pick.size) * boundary.size),
-        }
-        print(f"split {split}: {splits[split]}")
-        if split == "all":
-            r, t_refine = r_k, t_k
-    per_cell = t_refine / max(1, pick.size)
+    for split in ("all", "cyclic") if compare_splits else ():
+        splits[split] = _refined(p, grid, replace(s, split=split), pick, zero)
+        print(f"split {split} (interval bound): {splits[split]}")
+    per_cell = r["seconds"] / max(1, pick.size)
     out = {
         "candidate": label or str(path),
+        "settings": CHECK,
         "grid": list(cand.grid.cells),
         "base_cells": grid.n_cells,
         "boundary_cells": int(boundary.size),
         "inside_cells": int((status == INSIDE).sum()),
         "classify_seconds": round(t_classify, 2),
         "shape": _shape(p, grid, rng),
-        "side_conditions": _side_conditions(p, cand, grid, s, status),
+        "side_conditions": _side_conditions(p, cand, grid, replace(s, **CHECK), status),
         "inside_volume_share": float(inside.mean()),
         "face_share_b_nonnegative": faces,
         "zero_points": int(x.shape[0]),
         "zero_points_float_lie_positive_share": float((worst > 0).mean()),
         "sample": int(pick.size),
         "sample_leaf_budget": s.max_leaves_per_cell,
-        "sample_certified": int((r.status == CERTIFIED).sum()),
-        "sample_violation": int((r.status == VIOLATION).sum()),
-        "sample_undecided": int((r.status == UNDECIDED).sum()),
-        "sample_leaves": int(r.leaves.sum()),
-        "sample_max_depth": int(r.depth.max()) if r.depth.size else 0,
-        "sample_epsilon": _epsilon(r.status == CERTIFIED, zero),
-        "sample_seconds": round(t_refine, 2),
+        "sample_certified": r["certified"],
+        "sample_violation": r["violation"],
+        "sample_undecided": r["undecided"],
+        "sample_leaves": r["leaves"],
+        "sample_max_depth": r["max_depth"],
+        "sample_epsilon": r["epsilon"],
+        "sample_seconds": r["seconds"],
         "seconds_per_boundary_cell": round(per_cell, 3),
         "extrapolated_refinement_seconds": round(per_cell * boundary.size, 0),
         "splits": splits,
@@ -328,6 +344,9 @@ def main() -> None:
     ap.add_argument("--sample", type=int, default=40, help="boundary cells refined from it")
     ap.add_argument("--label", default="", help="how the candidate was made (recorded)")
     ap.add_argument("--no-scaling", action="store_true", help="skip the ball scaling runs")
+    ap.add_argument(
+        "--compare-splits", action="store_true", help="also refine under each split, interval bound"
+    )
     args = ap.parse_args()
     old = json.loads(OUT.read_text()) if OUT.exists() else {}
     result: dict[str, Any] = dict(old)
@@ -335,7 +354,9 @@ def main() -> None:
     if not args.no_scaling:
         result["scaling"] = scaling()
     if args.candidate is not None:
-        entry = candidate(args.candidate, args.sample, label=args.label)
+        entry = candidate(
+            args.candidate, args.sample, label=args.label, compare_splits=args.compare_splits
+        )
         result.setdefault("candidates", {})[entry["candidate"]] = entry
     result["load_average_at_end"] = list(os.getloadavg())
     OUT.parent.mkdir(parents=True, exist_ok=True)
