@@ -23,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 
-from abfcert.check.grid import split, split_mask
+from abfcert.check.grid import split
 from abfcert.interval.rounding import F64
 
 Test = Callable[[F64, F64], tuple[np.ndarray, F64 | None]]
@@ -92,9 +92,8 @@ def _group(
         bad &= ~stop
         if not bad.any():
             break
-        c_lo, c_hi, _ = split(lo[bad], hi[bad])
+        c_lo, c_hi, real = split(lo[bad], hi[bad])
         c_owner = np.repeat(owner[bad], k)
-        real = split_mask(c_lo, c_hi)
         owner, lo, hi = c_owner[real], c_lo[real], c_hi[real]
     failed |= refuted
     return np.nonzero(failed)[0], best, np.nonzero(refuted)[0], leaves

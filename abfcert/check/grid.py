@@ -82,8 +82,10 @@ def split(lo: F64, hi: F64) -> tuple[F64, F64, np.ndarray]:
     """Split every box into its 2^d children at float midpoints shared by both halves.
 
     Returns children (lo, hi) of shape (N·2^d, d) (children of box i are rows
-    ``i·2^d … (i+1)·2^d − 1``) and a boolean per parent saying whether every dimension
-    could be split (a dimension whose endpoints are adjacent floats cannot)."""
+    ``i·2^d … (i+1)·2^d − 1``) and, per child, whether it is genuine. A dimension that cannot
+    be split (its endpoints equal or adjacent floats) keeps the whole of it in the lower half
+    and gives a degenerate copy as the upper half, which is not genuine: the genuine children
+    tile the box exactly, a box flat in some dimension (a face) included."""
     n, d = lo.shape
     mid = 0.5 * lo + 0.5 * hi
     ok_dim = (lo < mid) & (mid < hi)
@@ -92,22 +94,22 @@ def split(lo: F64, hi: F64) -> tuple[F64, F64, np.ndarray]:
     bits = (np.arange(k)[:, None] >> np.arange(d)[None, :]) & 1  # (2^d, d), 1 = upper half
     c_lo = np.where(bits[None, :, :] == 1, mid[:, None, :], lo[:, None, :])
     c_hi = np.where(bits[None, :, :] == 1, hi[:, None, :], mid[:, None, :])
-    return c_lo.reshape(n * k, d), c_hi.reshape(n * k, d), np.asarray(ok_dim.all(axis=1))
+    copy = ((bits[None, :, :] == 1) & ~ok_dim[:, None, :]).any(axis=2)
+    return c_lo.reshape(n * k, d), c_hi.reshape(n * k, d), ~copy.reshape(n * k)
 
 
-def split_along(lo: F64, hi: F64, dim: int) -> tuple[F64, F64]:
+def split_along(lo: F64, hi: F64, dim: int) -> tuple[F64, F64, np.ndarray]:
     """Split every box in two at the float midpoint of dimension ``dim`` (shared by both
-    halves): children of box i are rows ``2i`` (lower half) and ``2i + 1`` (upper half); an
-    unsplittable dimension gives a degenerate upper half (see :func:`split_mask`)."""
+    halves): children of box i are rows ``2i`` (lower half) and ``2i + 1`` (upper half), and
+    per child whether it is genuine (an unsplittable dimension: the lower half is the whole
+    box, the upper half a degenerate copy; see :func:`split`)."""
     mid = 0.5 * lo[:, dim] + 0.5 * hi[:, dim]
-    mid = np.where((lo[:, dim] < mid) & (mid < hi[:, dim]), mid, hi[:, dim])
+    ok = (lo[:, dim] < mid) & (mid < hi[:, dim])
+    mid = np.where(ok, mid, hi[:, dim])
     c_lo = np.repeat(lo, 2, axis=0)
     c_hi = np.repeat(hi, 2, axis=0)
     c_hi[0::2, dim] = mid
     c_lo[1::2, dim] = mid
-    return c_lo, c_hi
-
-
-def split_mask(lo: F64, hi: F64) -> np.ndarray:
-    """Children produced by :func:`split` that are genuine (not degenerate copies)."""
-    return np.asarray((hi > lo).all(axis=1))
+    real = np.ones(c_lo.shape[0], dtype=bool)
+    real[1::2] = ok
+    return c_lo, c_hi, real

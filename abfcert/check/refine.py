@@ -31,7 +31,7 @@ import numpy as np
 from abfcert.check.bounds import LeafBounds, disturbance_boxes, leaf_bounds, value_bounds
 from abfcert.check.condition import certifies, lie_enough
 from abfcert.check.geometry import level_set_area
-from abfcert.check.grid import split, split_along, split_mask
+from abfcert.check.grid import split, split_along
 from abfcert.check.problem import Problem
 from abfcert.check.settings import Settings
 from abfcert.interval.rounding import F64
@@ -232,20 +232,21 @@ def cyclic_axis(level: int, n_axes: int) -> int:
 
 def split_leaves(
     s: Settings, lo: F64, hi: F64, w_lo: F64, w_hi: F64, cols: np.ndarray, level: int
-) -> tuple[F64, F64, F64, F64]:
+) -> tuple[F64, F64, F64, F64, np.ndarray]:
     """The children of each leaf over the split axes: the domain dimensions, then the split
-    disturbance columns (all at once, or one axis a level in turn for ``cyclic``)."""
+    disturbance columns (all at once, or one axis a level in turn for ``cyclic``), and per
+    child whether it is genuine (see :func:`abfcert.check.grid.split`)."""
     d = lo.shape[1]
     box_lo = np.concatenate([lo, w_lo[:, cols]], axis=1)
     box_hi = np.concatenate([hi, w_hi[:, cols]], axis=1)
     if s.split == "cyclic":
-        c_lo, c_hi = split_along(box_lo, box_hi, cyclic_axis(level, box_lo.shape[1]))
+        c_lo, c_hi, real = split_along(box_lo, box_hi, cyclic_axis(level, box_lo.shape[1]))
     else:
-        c_lo, c_hi, _ = split(box_lo, box_hi)
+        c_lo, c_hi, real = split(box_lo, box_hi)
     k = c_lo.shape[0] // max(1, lo.shape[0])
     cw_lo, cw_hi = np.repeat(w_lo, k, axis=0), np.repeat(w_hi, k, axis=0)
     cw_lo[:, cols], cw_hi[:, cols] = c_lo[:, d:], c_hi[:, d:]
-    return c_lo[:, :d], c_hi[:, :d], cw_lo, cw_hi
+    return c_lo[:, :d], c_hi[:, :d], cw_lo, cw_hi, real
 
 
 def _next_level(
@@ -257,13 +258,12 @@ def _next_level(
     dom_w = p.domain_hi - p.domain_lo
     d = active.lo.shape[1]
     k = _children(s, d + cols.size)
-    ch_lo, ch_hi, cw_lo, cw_hi = split_leaves(
+    ch_lo, ch_hi, cw_lo, cw_hi, real = split_leaves(
         s, active.lo, active.hi, active.w_lo, active.w_hi, cols, level
     )
     parent = np.repeat(active.owner, k)
     # a child inherits its parent's hold-period enclosure (as it contains the child's)
     keep = np.repeat(np.arange(active.size), k)
-    real = split_mask(ch_lo, ch_hi) & split_mask(cw_lo[:, cols], cw_hi[:, cols])
     c.lie_worst[np.unique(active.owner)] = np.inf  # refined: worst over the new leaves
     ch_lo, ch_hi, parent, keep = ch_lo[real], ch_hi[real], parent[real], keep[real]
     cw_lo, cw_hi = cw_lo[real], cw_hi[real]

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from abfcert.check.grid import Grid, split, split_mask
+from abfcert.check.grid import Grid, split
 from abfcert.check.problem import compile_candidate
 from abfcert.check.status import CERTIFIED, INSIDE
 from abfcert.interval.rounding import F64
@@ -211,8 +211,7 @@ def compute_levels(
             parents = _within_budget(np.flatnonzero(mark), level[boxes.owner], s.fine_budget, d)
             if parents.size == 0:
                 break
-            k_lo, k_hi, _ = split(boxes.lo[parents], boxes.hi[parents])
-            keep = split_mask(k_lo, k_hi)
+            k_lo, k_hi, keep = split(boxes.lo[parents], boxes.hi[parents])
             rep = np.repeat(parents, k_lo.shape[0] // parents.size)[keep]
             children = _reach(
                 pool,

@@ -16,7 +16,7 @@ from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from abfcert.check.grid import split_along, split_mask
+from abfcert.check.grid import split, split_along
 from abfcert.cli.main import cli
 
 
@@ -30,8 +30,8 @@ def test_halves_tile_the_box(d: int, axis: int, corners: list[float]) -> None:
     axis %= d
     a, b = np.array(corners[:d]), np.array(corners[5 : 5 + d])
     lo, hi = np.minimum(a, b)[None, :], np.maximum(a, b)[None, :]
-    c_lo, c_hi = split_along(lo, hi, axis)
-    assert c_lo.shape == (2, d)
+    c_lo, c_hi, real = split_along(lo, hi, axis)
+    assert c_lo.shape == (2, d) and real[0]
     others = [k for k in range(d) if k != axis]
     assert (c_lo[:, others] == lo[:, others]).all() and (c_hi[:, others] == hi[:, others]).all()
     assert c_lo[0, axis] == lo[0, axis] and c_hi[1, axis] == hi[0, axis]
@@ -40,14 +40,32 @@ def test_halves_tile_the_box(d: int, axis: int, corners: list[float]) -> None:
     halved = c_hi[:, axis] > c_lo[:, axis]
     if lo[0, axis] < hi[0, axis] and not halved.all():
         assert np.nextafter(lo[0, axis], np.inf) == hi[0, axis]  # only adjacent floats
+    # the genuine halves tile the box: the lower one is all of it when it cannot be split
+    assert real[1] == (c_lo[1, axis] < c_hi[1, axis]) or lo[0, axis] == hi[0, axis]
+    if not real[1]:
+        assert c_lo[0, axis] == lo[0, axis] and c_hi[0, axis] == hi[0, axis]
 
 
 def test_an_unsplittable_dimension_gives_a_degenerate_upper_half() -> None:
     lo = np.array([[1.0, 0.0]])
     hi = np.array([[np.nextafter(1.0, 2.0), 1.0]])
-    c_lo, c_hi = split_along(lo, hi, 0)
-    assert split_mask(c_lo, c_hi).tolist() == [True, False]
+    c_lo, c_hi, real = split_along(lo, hi, 0)
+    assert real.tolist() == [True, False]
     assert c_lo[0].tolist() == lo[0].tolist() and c_hi[0].tolist() == hi[0].tolist()
+
+
+def test_a_flat_box_keeps_one_genuine_child_per_split() -> None:
+    """A box flat in a dimension (a face of a set: lo = hi) cannot be split there; its lower
+    half is the whole of it and stays genuine. (Until the tenth session both were dropped as
+    degenerate, and bisection called every such box proved once its first bound failed.)"""
+    lo, hi = np.array([[0.6, -1.5]]), np.array([[0.6, 0.0]])
+    c_lo, c_hi, real = split_along(lo, hi, 0)
+    assert real.tolist() == [True, False] and (c_lo[0] == lo[0]).all() and (c_hi[0] == hi[0]).all()
+    c_lo, c_hi, real = split(lo, hi)  # children: (lower, lower), (upper, lower), ...
+    assert real.tolist() == [True, False, True, False]
+    kept_lo, kept_hi = c_lo[real], c_hi[real]
+    assert (kept_lo[:, 0] == 0.6).all() and (kept_hi[:, 0] == 0.6).all()
+    assert kept_lo[:, 1].min() == -1.5 and kept_hi[:, 1].max() == 0.0  # they tile it
 
 
 def test_the_leaking_arc_gets_the_same_answer() -> None:

@@ -9,7 +9,7 @@ from builders import to_bytes
 from cases import leaking_arc
 
 from abfcert.attest import canonicalize
-from abfcert.check.grid import Grid, split, split_mask
+from abfcert.check.grid import Grid, split
 from abfcert.check.run import check_candidate
 from abfcert.check.settings import Settings
 
@@ -53,7 +53,7 @@ def test_leaves_tile_the_domain_exactly() -> None:
     assert (c_lo[:, 0] <= 2.5).any() and ((c_lo[:, 0] < 2.5) & (c_hi[:, 0] > 2.5)).any()
     # children tile their parent: they share the float midpoints and cover it
     ch_lo, ch_hi, ok = split(lo[:50], hi[:50])
-    assert ok.all() and split_mask(ch_lo, ch_hi).all()
+    assert ok.all() and (ch_hi > ch_lo).all()
     kids = 4
     for i in range(50):
         cl, chh = ch_lo[i * kids : (i + 1) * kids], ch_hi[i * kids : (i + 1) * kids]

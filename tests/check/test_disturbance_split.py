@@ -68,7 +68,7 @@ def test_the_children_tile_state_times_w(
     lo, hi = np.minimum(a, b)[None, :], np.maximum(a, b)[None, :]
     cols = np.arange(q)
     s = Settings(split=split, split_disturbances=True, workers=1)  # type: ignore[arg-type]
-    c_lo, c_hi, w_lo, w_hi = split_leaves(
+    c_lo, c_hi, w_lo, w_hi, genuine = split_leaves(
         s, lo[:, :d], hi[:, :d], lo[:, d:], hi[:, d:], cols, level
     )
     box_lo, box_hi = np.hstack([c_lo, w_lo]), np.hstack([c_hi, w_hi])
@@ -79,8 +79,9 @@ def test_the_children_tile_state_times_w(
         assert vol == pytest.approx(float(np.prod(hi - lo)), rel=1e-9)
     rng = np.random.default_rng(level)
     pts = lo + rng.uniform(size=(200, d + q)) * (hi - lo)
-    inside = ((pts[:, None, :] >= box_lo[None]) & (pts[:, None, :] <= box_hi[None])).all(axis=2)
-    assert inside.any(axis=1).all()  # no gap
+    g_lo, g_hi = box_lo[genuine], box_hi[genuine]
+    inside = ((pts[:, None, :] >= g_lo[None]) & (pts[:, None, :] <= g_hi[None])).all(axis=2)
+    assert inside.any(axis=1).all()  # the genuine children leave no gap
 
 
 def test_a_cancellation_only_the_split_proves() -> None:

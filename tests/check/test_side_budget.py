@@ -91,3 +91,16 @@ def test_a_certificate_from_before_reads_as_the_refinement_budget() -> None:
     )["predicate"]["settings"]
     rec.pop("side_leaves_per_cell", None)
     assert SettingsRecord.model_validate(rec).side_leaves_per_cell == 0
+
+
+def test_a_cell_meeting_the_initial_box_on_a_face_is_checked_on_that_face() -> None:
+    """The initial box 1 ≤ x ≤ 1.5, |y| ≤ 1.5 meets the cells of 0 ≤ x ≤ 1 on its face x = 1
+    only. There B = 0.9 − tanh²1 − tanh²y is 0.11 at y = 0.5, the centre of the face of the
+    cell 0 ≤ y ≤ 1, and −0.26 at y = 1: that cell fails. Until the tenth session bisection
+    dropped a flat box's children as degenerate copies and counted such a cell proved once
+    its first bound failed (the box's verdict stood: the cell beside it holds the face)."""
+    c = _candidate()
+    c["initial"] = [{"dims": ["x", "y"], "lo": [1.0, -1.5], "hi": [1.5, 1.5]}]
+    sep = run(c, side_leaves_per_cell=4096).predicate.separation.initial[0]
+    face_cell = 3 * 6 + 3  # x in [0, 1], y in [0, 1]
+    assert not sep.proved and face_cell in sep.failing_cells
