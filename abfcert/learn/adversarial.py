@@ -698,7 +698,7 @@ def run_barrier(
                 )
                 entry |= {
                     "side_unproved": sw.unproved,
-                    "side_proven": sw.enclosure_proven + sw.separation_proven,
+                    "side_wrong": sw.enclosure_wrong + sw.separation_wrong,
                     "enclosure_unproved": sw.enclosure_unproved,
                     "separation_unproved": sw.separation_unproved,
                     "side_seconds": sw.seconds,

@@ -11,6 +11,11 @@ probe meets. Here each unproved cell gets ``n`` uniform points, the worst few of
 (projected signed-gradient ascent of the wrong-signed B, within the cell) to the cell's worst
 float point. The points where ``sign·B`` is below the anchor margin join the anchors, worst
 first.
+
+Cells where float B already has the wrong sign at a point (by more than ``FLOAT_SLACK``, far
+above a float evaluation's error) are certainly unproved: the check's bound there is at least
+B at that point. They are counted and searched without the bisection, which on an early
+round's thousands of such cells took about 480 s of a 740 s round (measured).
 """
 
 from __future__ import annotations
@@ -25,16 +30,18 @@ ASCENT_STARTS = 8  # starts per cell that climb
 ASCENT_STEPS = 24
 ASCENT_STEP = 0.05  # of the cell's width, per step
 SIDE_LEAVES = 65_536  # the side proofs' leaf budget per cell, as the shipped check sets it
+SCREEN_POINTS = 32  # float points per cell of the screen (its centre and uniform ones)
+FLOAT_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
 class SideWitnesses:
     """What the side check found on one round's candidate."""
 
-    enclosure_unproved: int  # cells touching ∂D without a proof of B < 0 (proven ones included)
-    enclosure_proven: int  # of them, cells where B ≥ 0 was proved at a point
+    enclosure_unproved: int  # cells touching ∂D without a proof of B < 0 (wrong ones included)
+    enclosure_wrong: int  # of them, cells where B ≥ 0 at a point (in float, or proved)
     separation_unproved: int  # cells of the unsafe and initial boxes not proved
-    separation_proven: int
+    separation_wrong: int
     faces: np.ndarray  # float points for the face anchors (B < −m_f wanted), worst first
     unsafe: np.ndarray  # for the unsafe-box anchors (B < −m_o)
     initial: np.ndarray  # for the initial anchors (B ≥ m_i)
@@ -72,6 +79,32 @@ def _climb(net: Any, lo: np.ndarray, hi: np.ndarray, sign: float, n: int) -> np.
     return z.detach().numpy()  # type: ignore[no-any-return]
 
 
+def float_wrong(p: Any, lo: np.ndarray, hi: np.ndarray, sign: float) -> np.ndarray:
+    """Per box: float ``sign·B < −FLOAT_SLACK`` at its centre or one of ``SCREEN_POINTS − 1``
+    uniform points (seeded by nothing but the boxes' order)."""
+    rng = np.random.default_rng(1)
+    out = np.zeros(lo.shape[0], dtype=bool)
+    for a in range(0, lo.shape[0], 4096):
+        l, h = lo[a : a + 4096], hi[a : a + 4096]
+        u = rng.random((l.shape[0], SCREEN_POINTS, l.shape[1]))
+        u[:, 0] = 0.5
+        x = l[:, None, :] + u * (h - l)[:, None, :]
+        v = sign * p.barrier.points(x.reshape(-1, l.shape[1])).reshape(l.shape[0], -1)
+        out[a : a + 4096] = (v < -FLOAT_SLACK).any(axis=1)
+    return out
+
+
+def _within(p: Any, grid: Any, box: Any, cells: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The cells of ``cells`` that meet ``box``, and their intersections with it (lo, hi)."""
+    blo, bhi = list(p.domain_lo), list(p.domain_hi)
+    for dim, a, b in zip(box.dims, box.lo, box.hi, strict=True):
+        j = p.dims.index(dim)
+        blo[j], bhi[j] = a, b
+    meet = np.intersect1d(grid.cells_meeting(blo, bhi), cells)
+    lo, hi = grid.boxes(meet)
+    return meet, np.maximum(lo, blo), np.minimum(hi, bhi)
+
+
 def _worst(net: Any, x: np.ndarray, sign: float, margin: float, cap: int) -> np.ndarray:
     """Rows of ``x`` with float ``sign·B < margin``, worst first, at most ``cap``."""
     import torch
@@ -100,6 +133,7 @@ def side_witnesses(
     from abfcert.check.problem import compile_candidate
     from abfcert.check.separation import check_box
     from abfcert.check.settings import Settings
+    from abfcert.check.status import INSIDE, OUTSIDE
     from abfcert.schema import load_candidate
 
     t = time.perf_counter()
@@ -110,38 +144,45 @@ def side_witnesses(
     m_f, m_o, m_i = margins
     every = np.arange(grid.n_cells, dtype=np.int64)
     status, _, _ = classify(p, grid, s, every)
-    touching = every[grid.touches_boundary(every)]
-    bad, upper, proven = [], [], 0
-    for k in range(0, touching.size, 20_000):
-        chunk = touching[k : k + 20_000]
+    touching = every[grid.touches_boundary(every) & (status != OUTSIDE)]
+    known = float_wrong(p, *grid.boxes(touching), -1.0)
+    bad, upper, wrong_f = [touching[known]], [np.full(int(known.sum()), np.inf)], int(known.sum())
+    rest = touching[~known]
+    for k in range(0, rest.size, 20_000):
+        chunk = rest[k : k + 20_000]
         f, w, r, _ = enclosure_failures(p, grid, s, chunk, status[chunk])
         bad.append(f)
         upper.append(w)
-        proven += int(r.size)
+        wrong_f += int(r.size)
     cells = np.concatenate(bad)
     worst_first = cells[np.argsort(-np.concatenate(upper), kind="stable")][:cap]
     faces = _climb(net, *grid.boxes(worst_first), -1.0, points)
     found: dict[bool, list[np.ndarray]] = {True: [], False: []}
-    sep_bad = sep_proven = 0
+    sep_bad = sep_wrong = 0
     for unsafe, group in ((True, cand.unsafe), (False, cand.initial)):
+        sign, settled = (-1.0, OUTSIDE) if unsafe else (1.0, INSIDE)
         for i, box in enumerate(group):
-            r = check_box(p, grid, s, box, i, unsafe=unsafe, status=status)
-            sep_bad += r.failed_cells
-            sep_proven += r.proven
-            if not r.failing:
-                continue
-            lo, hi = (a.copy() for a in grid.boxes(np.asarray(r.failing, dtype=np.int64)))
-            for dim, a, b in zip(box.dims, box.lo, box.hi, strict=True):
-                j = p.dims.index(dim)
-                lo[:, j], hi[:, j] = np.maximum(lo[:, j], a), np.minimum(hi[:, j], b)
-            found[unsafe].append(_climb(net, lo, hi, -1.0 if unsafe else 1.0, points))
+            meet, lo, hi = _within(p, grid, box, every[status != settled])
+            wrong = float_wrong(p, lo, hi, sign)
+            # the check leaves a settled cell alone: marking the float-wrong ones settled
+            # keeps them out of its bisection; they are counted here
+            st = status.copy()
+            st[meet[wrong]] = settled
+            r = check_box(p, grid, s, box, i, unsafe=unsafe, status=st)
+            sep_bad += r.failed_cells + int(wrong.sum())
+            sep_wrong += r.proven + int(wrong.sum())
+            _, f_lo, f_hi = _within(p, grid, box, np.asarray(r.failing, dtype=np.int64))
+            lo = np.concatenate([lo[wrong][:cap], f_lo])
+            hi = np.concatenate([hi[wrong][:cap], f_hi])
+            if lo.shape[0]:
+                found[unsafe].append(_climb(net, lo, hi, sign, points))
     d = p.n_dims
     cat = {u: np.concatenate(v) if v else np.empty((0, d)) for u, v in found.items()}
     return SideWitnesses(
         enclosure_unproved=int(cells.size),
-        enclosure_proven=proven,
+        enclosure_wrong=wrong_f,
         separation_unproved=sep_bad,
-        separation_proven=sep_proven,
+        separation_wrong=sep_wrong,
         faces=_worst(net, faces, -1.0, m_f, cap),
         unsafe=_worst(net, cat[True], -1.0, m_o, cap),
         initial=_worst(net, cat[False], 1.0, m_i, cap),

@@ -295,7 +295,7 @@ def test_the_rounds_learn_from_the_checks_own_side_proofs(tmp_path) -> None:  # 
     res = run_barrier(cfg, dynamic_linear_controller(), run, **kw)  # type: ignore[arg-type]
     first = res.rounds[0]
     assert first["side_unproved"] == first["enclosure_unproved"] + first["separation_unproved"]
-    assert 0 <= first["side_proven"] <= first["side_unproved"] and first["side_seconds"] >= 0
+    assert 0 <= first["side_wrong"] <= first["side_unproved"] and first["side_seconds"] >= 0
     faces = run.load_arrays("data_round_000.npz")["faces"]
     assert faces.shape[0] == cfg.anchors + first["added_faces"]
     assert BarrierConfig.from_json(cfg.to_json()) == cfg and "side_check" in cfg.to_json()
