@@ -2,7 +2,8 @@
 
 A key names a scalar field of :class:`~abfcert.learn.adversarial.BarrierConfig`, or of one of
 its nested settings (``safe.n_safe``, ``weights.m_l``); the value is parsed as that field's
-type (int, float, bool), never evaluated. The candidate's provenance records the command, and
+type (int, float, bool), never evaluated; an integer (a count, a size or a seed) must be
+≥ 0. The candidate's provenance records the command, and
 its settings the resulting config, so a run with overrides is reproducible from either.
 """
 
@@ -25,7 +26,10 @@ def _parse(key: str, text: str, current: Any) -> Any:
         return _BOOLS[text.lower()]
     try:
         if isinstance(current, int):
-            return int(text)
+            number = int(text)
+            if number < 0:  # every integer setting is a count, a size or a seed
+                raise InputError(f"--set {key}: {text!r} is negative")
+            return number
         value = float(text)
     except ValueError:
         kind = "an integer" if isinstance(current, int) else "a number"

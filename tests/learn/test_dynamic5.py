@@ -301,3 +301,18 @@ def test_the_rounds_learn_from_the_checks_own_side_proofs(tmp_path) -> None:  # 
     assert BarrierConfig.from_json(cfg.to_json()) == cfg and "side_check" in cfg.to_json()
     assert "side_check" not in pre.barrier.to_json()
     assert _rank({"verdict_value": 0.1, "boundary": 10, "side_unproved": 4})[0] == 4
+
+
+def test_the_side_checks_float_screen_flags_the_cells_with_a_wrong_signed_point() -> None:
+    from types import SimpleNamespace
+
+    from abfcert.learn.sidecheck import float_wrong
+
+    # B = x − 0.9 on [0, 1]²-cells: ≥ 0 only where x ≥ 0.9
+    p = SimpleNamespace(barrier=SimpleNamespace(points=lambda x: x[:, 0] - 0.9))
+    lo = np.array([[0.0, 0.0], [0.5, 0.0], [0.95, 0.0]])
+    hi = np.array([[0.5, 1.0], [1.0, 1.0], [1.0, 1.0]])
+    # where B must be < 0 (enclosure, unsafe boxes): the cells reaching past x = 0.9
+    assert float_wrong(p, lo, hi, -1.0).tolist() == [False, True, True]
+    # where B must be ≥ 0 (the initial box): the cells reaching below x = 0.9
+    assert float_wrong(p, lo, hi, 1.0).tolist() == [True, True, False]

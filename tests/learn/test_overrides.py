@@ -31,6 +31,7 @@ def test_overrides_parse_each_field_as_its_type_nested_ones_too() -> None:
     [
         ("initial_weigth=5", "no setting 'initial_weigth'"),
         ("max_rounds=2.5", "not an integer"),
+        ("side_check=-1", "is negative"),
         ("initial_weight=nan", "not finite"),
         ("initial_weight=__import__('os')", "not a number"),
         ("speed_check=maybe", "not a bool"),
