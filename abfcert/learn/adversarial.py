@@ -32,6 +32,7 @@ synthesized flow rather than only to the safe data.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -61,7 +62,7 @@ from abfcert.learn.quickcheck import QuickChecker
 from abfcert.learn.rollouts import Policy
 from abfcert.learn.runfolder import RunFolder
 from abfcert.learn.sampling import SafeConfig, holdout_states, safe_states, successors
-from abfcert.learn.sidecheck import side_witnesses
+from abfcert.learn.sidecheck import side_witnesses, worst_points
 from abfcert.learn.source import TransitionSource
 from abfcert.learn.synthesis import Synthesizer
 
@@ -150,6 +151,11 @@ class BarrierConfig:
     # worst few climbing) and their worst points join the face, unsafe-box and initial
     # anchors; its unproved cells, which reject a candidate, count first in the round's choice
     side_check: int = 0
+    # the Lie term robust to the controls' bound (ρ, a share of each control's half-range):
+    # every state also gets successors under the policy's action moved by ±ρ·half-range in
+    # each control (the 2^m corners, saturated to U). The check bounds the controls over a
+    # leaf with a relaxation gap, and L_f B must stay positive across it for a leaf to certify
+    control_margin: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -170,6 +176,7 @@ class BarrierConfig:
             "unsafe_probe",
             "face_probe",
             "side_check",
+            "control_margin",
         ):  # every earlier record stays as it was
             if getattr(self, k) == 0:
                 d.pop(k)
@@ -280,22 +287,48 @@ def hidden_vertices(box: tuple[tuple[float, ...], tuple[float, ...]]) -> np.ndar
     return np.where(bits == 1, hi, lo)  # type: ignore[no-any-return]
 
 
+def perturbed_policies(instance: Instance, pol: Policy, margin: float) -> list[Policy]:
+    """The policy, then (``margin`` > 0) the policy with its action moved by
+    ``±margin·(high − low)/2`` in each control, one per corner of the 2^m signs, saturated to
+    the action box."""
+    if not 0.0 <= margin < 1.0:
+        raise InputError(f"control_margin {margin} is not in [0, 1) (a share of the half-range)")
+    if margin == 0:
+        return [pol]
+    low, high = instance.action_low, instance.action_high
+    half = 0.5 * (high - low)
+    corners = np.array(list(itertools.product((-1.0, 1.0), repeat=low.size)))
+
+    def moved(sign: np.ndarray) -> Policy:
+        def act(x: np.ndarray, k: np.ndarray) -> np.ndarray:
+            return np.clip(pol(x, k) + margin * sign * half, low, high)  # type: ignore[no-any-return]
+
+        return act
+
+    return [pol, *(moved(c) for c in corners)]
+
+
 def observed_successors(
     instance: Instance,
     pol: Policy,
     full: np.ndarray,
     over: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
+    control_margin: float = 0.0,
 ) -> np.ndarray:
     """Successor observations of full states, one per extreme curvature (shape (N, 2, d));
     with ``over`` (a hidden box), one per curvature and vertex of the box, the hidden part of
-    each state replaced by the vertex (shape (N, 2·2^k, d))."""
+    each state replaced by the vertex (shape (N, 2·2^k, d)); with ``control_margin``, those
+    of every policy of :func:`perturbed_policies` side by side (1 + 2^m times as many)."""
+    pols = perturbed_policies(instance, pol, control_margin)
     if over is None or not instance.hidden:
-        return instance.observe(successors(instance, pol, full))
+        return np.concatenate(
+            [instance.observe(successors(instance, q, full)) for q in pols], axis=1
+        )
     parts = []
     for h in hidden_vertices(over):
         x = full.copy()
         x[:, list(instance.hidden_columns)] = h
-        parts.append(instance.observe(successors(instance, pol, x)))
+        parts += [instance.observe(successors(instance, q, x)) for q in pols]
     return np.concatenate(parts, axis=1)
 
 
@@ -328,7 +361,7 @@ def prepare_data(
     safe = np.concatenate([xs, init])
     ts = TrainingSet(
         instance.observe(safe),
-        observed_successors(instance, pol, safe, cfg.lie_over_hidden),
+        observed_successors(instance, pol, safe, cfg.lie_over_hidden, cfg.control_margin),
         np.concatenate([xu, faces, boxes]),
         instance.dt,
         initial=instance.observe(init) if cfg.initial_weight else None,
@@ -560,6 +593,8 @@ def run_barrier(
                 faces=arr.get("faces", ts.faces),
             )
     if source is not None:
+        if cfg.control_margin:
+            raise InputError("control_margin needs the model's own policy, not an external source")
         successors_of = source.successors
         trajectories = source.trajectories()
     else:
@@ -568,7 +603,7 @@ def run_barrier(
         def successors_of(
             full: np.ndarray, over: tuple[tuple[float, ...], tuple[float, ...]] | None
         ) -> np.ndarray:
-            return observed_successors(instance, pol, full, over)
+            return observed_successors(instance, pol, full, over, cfg.control_margin)
 
         trajectories = _trajectories(cfg, instance, pol, _label(block))
     if cfg.lie_band:
@@ -853,19 +888,6 @@ def _label(block: dict[str, Any]) -> str:
     return str(block.get("name", "analytic")).split(" ")[0][:100]
 
 
-def _worst(net: Any, x: np.ndarray, sign: float, margin: float, cap: int) -> tuple[np.ndarray, int]:
-    """The rows of ``x`` where float ``sign·B < margin``, worst first (at most ``cap``), and
-    how many have the wrong sign (B < 0 where it must be ≥ 0; B ≥ 0 where it must be < 0)."""
-    import torch
-
-    with torch.no_grad():
-        b = sign * net(torch.tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
-    order = np.argsort(b, kind="stable")
-    order = order[b[order] < margin][:cap]
-    wrong = int((b < 0).sum()) if sign > 0 else int((b <= 0).sum())
-    return x[order], wrong
-
-
 def _probe_initial(
     net: Any, instance: Instance, cfg: BarrierConfig, r: int
 ) -> tuple[np.ndarray, int]:
@@ -873,7 +895,7 @@ def _probe_initial(
     surface points, a stream of their own): the observations where float B < m_i, worst
     first (at most ``cfg.max_counterexamples``), and how many have B < 0."""
     x = instance.observe(initial_surface_points(instance, cfg.initial_probe, cfg.seed, 0x9B00 + r))
-    return _worst(net, x, 1.0, cfg.initial_margin, cfg.max_counterexamples)
+    return worst_points(net, x, 1.0, cfg.initial_margin, cfg.max_counterexamples)
 
 
 def _probe_unsafe(
@@ -887,7 +909,7 @@ def _probe_unsafe(
     j = instance.dims.index("d_e")
     face = rng.random(x.shape[0]) < 0.5
     x[face, j] = np.sign(x[face, j]) * instance.unsafe_d
-    return _worst(net, x, -1.0, cfg.unsafe_margin, cfg.max_counterexamples)
+    return worst_points(net, x, -1.0, cfg.unsafe_margin, cfg.max_counterexamples)
 
 
 def _probe_faces(
@@ -897,7 +919,7 @@ def _probe_faces(
     ∂D, a stream of their own): the points where float B > −m_f, worst first (at most
     ``cfg.max_counterexamples``), and how many have B ≥ 0 (the enclosure rule's failures)."""
     x = _face_points(np.random.default_rng((cfg.seed, 0xFACE + r)), instance, cfg.face_probe)
-    return _worst(net, x, -1.0, cfg.face_margin, cfg.max_counterexamples)
+    return worst_points(net, x, -1.0, cfg.face_margin, cfg.max_counterexamples)
 
 
 def _rank(e: dict[str, Any]) -> tuple[int, float]:

@@ -105,16 +105,20 @@ def _within(p: Any, grid: Any, box: Any, cells: np.ndarray) -> tuple[np.ndarray,
     return meet, np.maximum(lo, blo), np.minimum(hi, bhi)
 
 
-def _worst(net: Any, x: np.ndarray, sign: float, margin: float, cap: int) -> np.ndarray:
-    """Rows of ``x`` with float ``sign·B < margin``, worst first, at most ``cap``."""
+def worst_points(
+    net: Any, x: np.ndarray, sign: float, margin: float, cap: int
+) -> tuple[np.ndarray, int]:
+    """The rows of ``x`` where float ``sign·B < margin``, worst first (at most ``cap``), and
+    how many have the wrong sign (B < 0 where it must be ≥ 0; B ≥ 0 where it must be < 0)."""
     import torch
 
     if not x.shape[0]:
-        return x
+        return x, 0
     with torch.no_grad():
         v = sign * net(torch.tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
     order = np.argsort(v, kind="stable")
-    return x[order[v[order] < margin][:cap]]
+    wrong = int((v < 0).sum()) if sign > 0 else int((v <= 0).sum())
+    return x[order[v[order] < margin][:cap]], wrong
 
 
 def side_witnesses(
@@ -183,8 +187,8 @@ def side_witnesses(
         enclosure_wrong=wrong_f,
         separation_unproved=sep_bad,
         separation_wrong=sep_wrong,
-        faces=_worst(net, faces, -1.0, m_f, cap),
-        unsafe=_worst(net, cat[True], -1.0, m_o, cap),
-        initial=_worst(net, cat[False], 1.0, m_i, cap),
+        faces=worst_points(net, faces, -1.0, m_f, cap)[0],
+        unsafe=worst_points(net, cat[True], -1.0, m_o, cap)[0],
+        initial=worst_points(net, cat[False], 1.0, m_i, cap)[0],
         seconds=round(time.perf_counter() - t, 2),
     )
