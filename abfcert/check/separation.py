@@ -34,7 +34,9 @@ class BoxResult:
     leaves: int = 0  # boxes bounded, refinement included
 
 
-def _full_box(p: Problem, box: Box) -> tuple[list[float], list[float]]:
+def full_box(p: Problem, box: Box) -> tuple[list[float], list[float]]:
+    """``box`` over every domain dimension: its own bounds on the dimensions it names, the
+    domain's on the others."""
     lo = list(p.domain_lo)
     hi = list(p.domain_hi)
     for d, a, b in zip(box.dims, box.lo, box.hi, strict=True):
@@ -57,7 +59,7 @@ def check_box(
     outside (for an unsafe box) or inside (for an initial box) hold on their part of the box
     too; the others are bounded on their intersection with the box and refined. The reported
     worst bound is over every cell (the ones already proved bounded once, for the record)."""
-    blo, bhi = _full_box(p, box)
+    blo, bhi = full_box(p, box)
     all_cells = grid.cells_meeting(blo, bhi)
     done = np.zeros(all_cells.size, dtype=bool)
     if status is not None:

@@ -96,10 +96,9 @@ def float_wrong(p: Any, lo: np.ndarray, hi: np.ndarray, sign: float) -> np.ndarr
 
 def _within(p: Any, grid: Any, box: Any, cells: np.ndarray) -> tuple[np.ndarray, ...]:
     """The cells of ``cells`` that meet ``box``, and their intersections with it (lo, hi)."""
-    blo, bhi = list(p.domain_lo), list(p.domain_hi)
-    for dim, a, b in zip(box.dims, box.lo, box.hi, strict=True):
-        j = p.dims.index(dim)
-        blo[j], bhi[j] = a, b
+    from abfcert.check.separation import full_box
+
+    blo, bhi = full_box(p, box)
     meet = np.intersect1d(grid.cells_meeting(blo, bhi), cells)
     lo, hi = grid.boxes(meet)
     return meet, np.maximum(lo, blo), np.minimum(hi, bhi)
