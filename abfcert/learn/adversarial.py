@@ -287,12 +287,17 @@ def hidden_vertices(box: tuple[tuple[float, ...], tuple[float, ...]]) -> np.ndar
     return np.where(bits == 1, hi, lo)  # type: ignore[no-any-return]
 
 
+def check_control_margin(margin: float) -> None:
+    """``control_margin`` is a share of each control's half-range, in [0, 1)."""
+    if not 0.0 <= margin < 1.0:
+        raise InputError(f"control_margin {margin} is not in [0, 1) (a share of the half-range)")
+
+
 def perturbed_policies(instance: Instance, pol: Policy, margin: float) -> list[Policy]:
     """The policy, then (``margin`` > 0) the policy with its action moved by
     ``±margin·(high − low)/2`` in each control, one per corner of the 2^m signs, saturated to
     the action box."""
-    if not 0.0 <= margin < 1.0:
-        raise InputError(f"control_margin {margin} is not in [0, 1) (a share of the half-range)")
+    check_control_margin(margin)
     if margin == 0:
         return [pol]
     low, high = instance.action_low, instance.action_high
@@ -505,6 +510,9 @@ def run_barrier(
     import torch
 
     torch.set_num_threads(1)
+    check_control_margin(cfg.control_margin)  # before the sampling, not minutes into it
+    if source is not None and cfg.control_margin:
+        raise InputError("control_margin needs the model's own policy, not an external source")
     stages: dict[str, float] = {}
     if cfg.speed_check and instance.speed in instance.dims:
         caps = speed_cap_signs(block, instance)
@@ -593,8 +601,6 @@ def run_barrier(
                 faces=arr.get("faces", ts.faces),
             )
     if source is not None:
-        if cfg.control_margin:
-            raise InputError("control_margin needs the model's own policy, not an external source")
         successors_of = source.successors
         trajectories = source.trajectories()
     else:

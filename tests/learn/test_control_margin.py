@@ -3,6 +3,9 @@ their successors, the setting's range and its record."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -75,3 +78,24 @@ def test_the_setting_is_recorded_only_when_used() -> None:
     cfg = apply_overrides(BarrierConfig(), ["control_margin=0.1"])
     assert cfg.control_margin == 0.1
     assert BarrierConfig.from_json(cfg.to_json()).control_margin == 0.1
+
+
+def test_the_pipeline_refuses_a_bad_margin_before_sampling(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from abfcert.learn import adversarial
+    from abfcert.learn.runfolder import RunFolder
+
+    def no_sampling(*_: object) -> None:
+        raise AssertionError("sampled before refusing the margin")
+
+    monkeypatch.setattr(adversarial, "prepare_data", no_sampling)
+    cfg = replace(BarrierConfig(), control_margin=1.5)
+    with pytest.raises(InputError, match="control_margin"):
+        adversarial.run_barrier(
+            cfg,
+            dynamic_linear_controller(),
+            RunFolder(tmp_path / "run"),
+            instance=DYNAMIC5,
+            show_progress=False,
+        )
