@@ -43,10 +43,10 @@ def test_corners_move_each_control_by_the_margin_and_saturate() -> None:
     moved = np.stack([q(X, K) for q in pols[1:]])  # (corners, N, m)
     shift = moved - u[None]
     inner = (u > low + 0.25 * half) & (u < high - 0.25 * half)
+    h = np.broadcast_to(0.25 * half, u.shape)
     # away from U's faces every control moves by exactly ±0.25·half, both ways
     assert inner.any()
-    assert np.allclose(np.abs(shift)[:, inner], np.broadcast_to(0.25 * half, u.shape)[inner])
-    h = np.broadcast_to(0.25 * half, u.shape)
+    assert np.allclose(np.abs(shift)[:, inner], h[inner])
     assert np.allclose(shift.max(axis=0)[inner], h[inner])
     assert np.allclose(shift.min(axis=0)[inner], -h[inner])
     assert (moved >= low).all() and (moved <= high).all()
